@@ -1,0 +1,1 @@
+"""The MIL bench: wires the plant FMU and the controller into runs, campaigns and reports."""

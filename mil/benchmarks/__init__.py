@@ -1,0 +1,1 @@
+"""Benchmark sections of `mil bench`, one module per section, each with `run() -> dict`."""
