@@ -1,0 +1,1 @@
+"""Campaigns: sweeps of scenario variations run on worker processes or Dask, stored in SQLite."""

@@ -1,0 +1,24 @@
+"""One run of a campaign, as it travels to a worker, and the test-only fault parameter."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+FAULT_PATH = "test.fault"  # test-only parameter: the worker injects this fault instead of running
+FAULTS = ("raise", "hang", "exit", "abort", "segfault")
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run of a campaign: a scenario with parameter overrides under a controller profile."""
+
+    run_id: int
+    sweep: str
+    scenario: str  # a built-in scenario name or an absolute file path
+    params: tuple[tuple[str, Any], ...]
+    profile: str
+
+    @property
+    def overrides(self) -> dict[str, Any]:
+        return dict(self.params)

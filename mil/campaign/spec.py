@@ -1,0 +1,405 @@
+"""Campaign files (TOML): what to run, how to vary it, what to collect and how to judge it.
+
+A campaign names one or more sweeps, each over a base scenario (a built-in name or a file,
+relative to the campaign file) with parameters addressed by dotted path (`ego.speed`,
+`actor.lead.event.0.when.gap`). A sweep's runs are the product of its `grid`, its `zip` and its
+`sample` (seeded random or Latin hypercube), each laid over its fixed `set` values. An envelope
+campaign has an `[envelope]` table instead (see `mil.campaign.envelope`). Every problem with the
+file is a `UserError` that names the file, the key and the reason.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mil.campaign import sampling
+from mil.campaign.case import FAULT_PATH, FAULTS, Case
+from mil.campaign.limits import Limits
+from mil.errors import UserError
+
+BUILTIN_DIR = Path(__file__).resolve().parent.parent / "campaigns"
+RECORDED_APART = {"wall_time"}  # a run's wall time has its own column; it is no KPI to compare
+
+Params = dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """One pass criterion on one KPI: equal to a value, within [min, max], or one of a list."""
+
+    kpi: str
+    equals: Any = None
+    minimum: float | None = None
+    maximum: float | None = None
+    one_of: tuple[Any, ...] | None = None
+
+    def failure(self, kpis: Mapping[str, Any]) -> str | None:
+        """Why the KPIs fail this criterion, or None when they meet it."""
+        if self.kpi not in kpis:
+            return f"{self.kpi} missing from the run's KPIs"
+        value = kpis[self.kpi]
+        if self.equals is not None and value != self.equals:
+            return f"{self.kpi} = {value!r} (want {self.equals!r})"
+        if self.one_of is not None and value not in self.one_of:
+            return f"{self.kpi} = {value!r} (want one of {list(self.one_of)!r})"
+        if self.minimum is not None and not (value is not None and value >= self.minimum):
+            return f"{self.kpi} = {value!r} (want >= {self.minimum!r})"
+        if self.maximum is not None and not (value is not None and value <= self.maximum):
+            return f"{self.kpi} = {value!r} (want <= {self.maximum!r})"
+        return None
+
+
+@dataclass(frozen=True)
+class Sweep:
+    label: str
+    scenario: str
+    runs: tuple[tuple[tuple[str, Any], ...], ...]
+    criteria: tuple[Criterion, ...]
+
+
+@dataclass(frozen=True)
+class EnvelopeSpec:
+    """The envelope search: per speed and friction, the smallest visibility gap still avoided."""
+
+    scenario: str
+    speeds: tuple[float, ...]
+    frictions: tuple[float, ...]
+    speed_path: str = "ego.speed"
+    friction_path: str = "road.friction"
+    gap_path: str = "actor.obstacle.visible.gap"
+    duration_path: str = "duration"
+    low_factor: float = 0.8  # bisection bracket, as multiples of the physical limit
+    high_factor: float = 2.5
+    tolerance: float = 0.01  # bracket width at which bisection stops, share of the limit
+
+
+@dataclass(frozen=True)
+class Campaign:
+    name: str
+    description: str
+    file: str
+    profile: str
+    runner: str | None
+    time_limit: float
+    kpis: tuple[str, ...] | None
+    sweeps: tuple[Sweep, ...]
+    envelope: EnvelopeSpec | None
+    limits: Limits
+    report_x: str | None
+    report_y: str | None
+    campaign_id: str = field(default="")
+
+    def cases(self) -> list[Case]:
+        """Every run of a sweep campaign, numbered in file order (stable across invocations)."""
+        cases: list[Case] = []
+        for sweep in self.sweeps:
+            for params in sweep.runs:
+                cases.append(Case(len(cases), sweep.label, sweep.scenario, params, self.profile))
+        return cases
+
+    def sweep(self, label: str) -> Sweep:
+        return next(s for s in self.sweeps if s.label == label)
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), sort_keys=True)
+
+    @staticmethod
+    def from_json(text: str) -> Campaign:
+        data = json.loads(text)
+        sweeps = tuple(
+            Sweep(
+                s["label"],
+                s["scenario"],
+                tuple(tuple((p, v) for p, v in run) for run in s["runs"]),
+                tuple(_criterion_from_dict(c) for c in s["criteria"]),
+            )
+            for s in data["sweeps"]
+        )
+        envelope = data["envelope"]
+        if envelope is not None:
+            envelope = EnvelopeSpec(
+                **{k: tuple(v) if isinstance(v, list) else v for k, v in envelope.items()}
+            )
+        return Campaign(
+            **{
+                **data,
+                "kpis": None if data["kpis"] is None else tuple(data["kpis"]),
+                "sweeps": sweeps,
+                "envelope": envelope,
+                "limits": Limits(**data["limits"]),
+            }
+        )
+
+
+def _criterion_from_dict(data: dict[str, Any]) -> Criterion:
+    one_of = data["one_of"]
+    return Criterion(**{**data, "one_of": None if one_of is None else tuple(one_of)})
+
+
+def builtin_names() -> list[str]:
+    """Names of the campaigns shipped in `mil/campaigns/`."""
+    return sorted(p.stem for p in BUILTIN_DIR.glob("*.toml"))
+
+
+def resolve(source: str) -> Path:
+    """A campaign file path from a file name or a built-in campaign name."""
+    path = Path(source)
+    if path.is_file():
+        return path.resolve()
+    if source in builtin_names():
+        return BUILTIN_DIR / f"{source}.toml"
+    if path.suffix == ".toml":
+        raise UserError(f"{source}: no such campaign file")
+    raise UserError(
+        f"{source}: neither a campaign file nor a built-in campaign "
+        f"(built-in: {', '.join(builtin_names()) or 'none'})"
+    )
+
+
+def load_campaign(source: str) -> Campaign:
+    """Parse and validate a campaign file or built-in campaign; every run is expanded here."""
+    path = resolve(source)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"{path}: not valid TOML: {exc}") from None
+    return parse_campaign(data, path)
+
+
+class _Table:
+    """Typed, checked access to one TOML table; unknown keys are refused at `done()`."""
+
+    def __init__(self, data: Any, where: str):
+        if not isinstance(data, Mapping):
+            raise UserError(f"{where}: expected a table, got {data!r}")
+        self.data, self.where, self.used = data, where, set()
+
+    def get(self, key: str, kind: type | tuple[type, ...], default: Any = ...) -> Any:
+        self.used.add(key)
+        if key not in self.data:
+            if default is ...:
+                raise UserError(f"{self.where}: missing key '{key}'")
+            return default
+        value = self.data[key]
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        if float in kinds and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, kinds) or (isinstance(value, bool) and bool not in kinds):
+            names = " or ".join(k.__name__ for k in kinds)
+            raise UserError(f"{self.where}.{key}: expected {names}, got {value!r}")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise UserError(f"{self.where}.{key}: expected a finite number, got {value!r}")
+        return value
+
+    def positive(self, key: str, default: Any = ...) -> float:
+        value = self.get(key, float, default)
+        if value is not None and value <= 0:
+            raise UserError(f"{self.where}.{key}: must be > 0, got {value!r}")
+        return value
+
+    def done(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            raise UserError(f"{self.where}: unknown key(s) {', '.join(unknown)}")
+
+
+def _criteria(data: Any, where: str) -> dict[str, Criterion]:
+    table = _Table(data, where)
+    result: dict[str, Criterion] = {}
+    for kpi, rule in table.data.items():
+        table.used.add(kpi)
+        at = f"{where}.{kpi}"
+        if isinstance(rule, Mapping):
+            rt = _Table(rule, at)
+            one_of = rt.get("in", list, None)
+            crit = Criterion(
+                kpi,
+                minimum=rt.get("min", float, None),
+                maximum=rt.get("max", float, None),
+                one_of=None if one_of is None else tuple(one_of),
+            )
+            rt.done()
+            if crit.minimum is None and crit.maximum is None and crit.one_of is None:
+                raise UserError(f"{at}: give 'min', 'max' or 'in' (or a plain value to equal)")
+            if (
+                crit.minimum is not None
+                and crit.maximum is not None
+                and crit.minimum > crit.maximum
+            ):
+                raise UserError(f"{at}: min ({crit.minimum}) is above max ({crit.maximum})")
+        elif isinstance(rule, bool | int | float | str):
+            crit = Criterion(kpi, equals=rule)
+        else:
+            raise UserError(f"{at}: expected a value or a table {{min, max, in}}, got {rule!r}")
+        result[kpi] = crit
+    return result
+
+
+def _scenario(value: str, base: Path, where: str) -> str:
+    """A built-in scenario name as it is, a file resolved against the campaign's folder."""
+    if value.endswith(".toml") or "/" in value:
+        path = (base / value).resolve()
+        if not path.is_file():
+            raise UserError(f"{where}: scenario file {value!r} not found (looked at {path})")
+        return str(path)
+    return value
+
+
+def _check_value(path: str, value: Any, where: str) -> None:
+    if path == FAULT_PATH:
+        if value not in FAULTS:
+            raise UserError(f"{where}: '{FAULT_PATH}' must be one of {list(FAULTS)}, got {value!r}")
+    elif not isinstance(value, bool | int | float | str):
+        raise UserError(f"{where}: '{path}' must be a number, a boolean or a string, got {value!r}")
+
+
+def _sweep(data: Any, index: int, base: Path, default_criteria: dict[str, Criterion]) -> Sweep:
+    where = f"{base}: sweep[{index}]"
+    table = _Table(data, where)
+    scenario = _scenario(table.get("scenario", str), base.parent, f"{where}.scenario")
+    label = table.get("name", str, f"sweep{index}")
+    fixed = sampling.flatten(table.get("set", dict, {}), f"{where}.set")
+    parts = []
+    grid = table.get("grid", dict, None)
+    if grid is not None:
+        parts.append(sampling.grid(grid, f"{where}.grid"))
+    zipped = table.get("zip", dict, None)
+    if zipped is not None:
+        parts.append(sampling.zipped(zipped, f"{where}.zip"))
+    drawn = table.get("sample", dict, None)
+    if drawn is not None:
+        st = _Table(drawn, f"{where}.sample")
+        n = st.get("n", int)
+        if n < 1:
+            raise UserError(f"{where}.sample.n: must be >= 1, got {n}")
+        parts.append(
+            sampling.sample(
+                st.get("method", str, "lhs"),
+                n,
+                st.get("seed", int),
+                st.get("params", dict),
+                f"{where}.sample",
+            )
+        )
+        st.done()
+    criteria = {
+        **default_criteria,
+        **_criteria(table.get("criteria", dict, {}), f"{where}.criteria"),
+    }
+    table.done()
+    runs = []
+    for varied in sampling.product(*parts):
+        params = {**fixed, **varied}
+        for path, value in params.items():
+            _check_value(path, value, where)
+        runs.append(tuple(params.items()))
+    return Sweep(label, scenario, tuple(runs), tuple(criteria.values()))
+
+
+def _numbers(table: _Table, key: str, default: Any = ...) -> tuple[float, ...]:
+    values = table.get(key, list, default)
+    axis = sampling.axis_values(values, f"{table.where}.{key}")
+    for v in axis:
+        if isinstance(v, bool) or not isinstance(v, int | float) or v <= 0:
+            raise UserError(f"{table.where}.{key}: expected positive numbers, got {v!r}")
+    return tuple(float(v) for v in axis)
+
+
+def _envelope(data: Any, base: Path) -> EnvelopeSpec:
+    where = f"{base}: envelope"
+    table = _Table(data, where)
+    spec = EnvelopeSpec(
+        scenario=_scenario(table.get("scenario", str), base.parent, f"{where}.scenario"),
+        speeds=_numbers(table, "speeds"),
+        frictions=_numbers(table, "frictions"),
+        speed_path=table.get("speed_path", str, EnvelopeSpec.speed_path),
+        friction_path=table.get("friction_path", str, EnvelopeSpec.friction_path),
+        gap_path=table.get("gap_path", str, EnvelopeSpec.gap_path),
+        duration_path=table.get("duration_path", str, EnvelopeSpec.duration_path),
+        low_factor=table.positive("low_factor", EnvelopeSpec.low_factor),
+        high_factor=table.positive("high_factor", EnvelopeSpec.high_factor),
+        tolerance=table.positive("tolerance", EnvelopeSpec.tolerance),
+    )
+    table.done()
+    if spec.low_factor >= spec.high_factor:
+        raise UserError(f"{where}: low_factor must be below high_factor")
+    return spec
+
+
+def _limits(data: Any, where: str) -> Limits:
+    table = _Table(data, where)
+    defaults = Limits()
+    limits = Limits(
+        brake_dead_time=table.get("brake_dead_time", float, defaults.brake_dead_time),
+        brake_build_time=table.get("brake_build_time", float, defaults.brake_build_time),
+        steer_delay=table.get("steer_delay", float, defaults.steer_delay),
+        lateral_offset=table.positive("lateral_offset", defaults.lateral_offset),
+    )
+    table.done()
+    for name in ("brake_dead_time", "brake_build_time", "steer_delay"):
+        if getattr(limits, name) < 0:
+            raise UserError(f"{where}.{name}: must be >= 0, got {getattr(limits, name)}")
+    return limits
+
+
+def parse_campaign(data: Mapping[str, Any], path: Path) -> Campaign:
+    """A validated Campaign from parsed TOML; `path` names the file in every error."""
+    top = _Table(data, str(path))
+    name = top.get("name", str)
+    runner = top.get("runner", str, None)
+    if runner is not None and runner.count(":") != 1:
+        raise UserError(f"{path}.runner: expected 'module:function', got {runner!r}")
+    kpis = top.get("kpis", list, None)
+    if kpis is not None:
+        bad = [k for k in kpis if not isinstance(k, str) or k in RECORDED_APART]
+        if bad or not kpis:
+            raise UserError(
+                f"{path}.kpis: expected a non-empty list of KPI names other than "
+                f"{sorted(RECORDED_APART)}, got {kpis!r}"
+            )
+    criteria = _criteria(top.get("criteria", dict, {}), f"{path}: criteria")
+    raw_sweeps = top.get("sweep", list, [])
+    raw_envelope = top.get("envelope", dict, None)
+    if bool(raw_sweeps) == (raw_envelope is not None):
+        raise UserError(f"{path}: give either [[sweep]] tables or one [envelope] table")
+    sweeps = tuple(_sweep(s, i, path, criteria) for i, s in enumerate(raw_sweeps))
+    labels = [s.label for s in sweeps]
+    if len(set(labels)) != len(labels):
+        raise UserError(f"{path}: sweep names must be unique, got {labels}")
+    report = _Table(top.get("report", dict, {}), f"{path}: report")
+    report_x, report_y = report.get("x", str, None), report.get("y", str, None)
+    report.done()
+    campaign = Campaign(
+        name=name,
+        description=top.get("description", str, ""),
+        file=str(path),
+        profile=top.get("profile", str, "paper"),
+        runner=runner,
+        time_limit=top.positive("time_limit", 300.0),
+        kpis=None if kpis is None else tuple(kpis),
+        sweeps=sweeps,
+        envelope=None if raw_envelope is None else _envelope(raw_envelope, path),
+        limits=_limits(top.get("limits", dict, {}), f"{path}: limits"),
+        report_x=report_x,
+        report_y=report_y,
+    )
+    top.done()
+    if sweeps and not any(s.runs for s in sweeps):
+        raise UserError(f"{path}: the campaign has no runs")
+    return _with_id(campaign)
+
+
+def _with_id(campaign: Campaign) -> Campaign:
+    """The campaign ID: a hash of everything that decides its runs and verdicts."""
+    data = asdict(campaign)
+    for key in ("description", "file", "campaign_id", "time_limit"):
+        data.pop(key)
+    digest = hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:12]
+    return Campaign(**{**campaign.__dict__, "campaign_id": f"{campaign.name}-{digest}"})

@@ -1,0 +1,77 @@
+"""The worker process: receives its job once, then runs one case per message until EOF.
+
+Started by `mil.campaign.slot.WorkerSlot` as `python -m mil.campaign.worker FD`, FD being its
+end of a socket pair. Its stdout and stderr are the slot's, never the protocol's, so native code
+that prints cannot corrupt it. faulthandler writes a native crash's traceback to stderr, which
+the slot quotes in the run's error.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import faulthandler
+import os
+import pickle
+import sys
+import time
+import traceback
+from dataclasses import replace
+from multiprocessing.connection import Connection
+from typing import Any
+
+from mil.campaign.case import FAULT_PATH, Case
+from mil.campaign.outcome import plain
+
+
+def _inject(fault: str) -> None:
+    """The test-only faults of the `test.fault` parameter: each breaks the run its own way."""
+    if fault == "raise":
+        raise RuntimeError("injected fault: raise")
+    if fault == "hang":
+        time.sleep(3600.0)
+    if fault == "exit":
+        os._exit(70)
+    if fault == "abort":
+        os.abort()
+    if fault == "segfault":
+        ctypes.string_at(0)
+
+
+def _run(job: Any, case: Case) -> tuple[dict[str, Any] | None, str | None]:
+    params = case.overrides
+    fault = params.pop(FAULT_PATH, None)
+    try:
+        if fault is not None:
+            _inject(fault)
+        kpis = job(replace(case, params=tuple(params.items())))
+        if not isinstance(kpis, dict):
+            raise TypeError(f"the run function returned {type(kpis).__name__}, not a dict")
+        return plain(kpis), None
+    except Exception as exc:
+        return None, f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
+
+
+def serve(conn: Connection) -> None:
+    """Answer ("init", blob) with ("ready",) or ("init-error", text), then run cases until EOF."""
+    _, blob = conn.recv()
+    try:
+        sys_path, job_blob = pickle.loads(blob)
+        sys.path.extend(p for p in sys_path if p not in sys.path)
+        job = pickle.loads(job_blob)
+    except Exception as exc:
+        conn.send(("init-error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"))
+        return
+    conn.send(("ready",))
+    while True:
+        try:
+            case = conn.recv()
+        except (EOFError, OSError):
+            return
+        start = time.perf_counter()
+        kpis, error = _run(job, case)
+        conn.send(("done", case.run_id, kpis, error, time.perf_counter() - start))
+
+
+if __name__ == "__main__":
+    faulthandler.enable()
+    serve(Connection(int(sys.argv[1])))
