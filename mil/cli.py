@@ -9,7 +9,7 @@ import sys
 from mil.errors import UserError
 
 # Each module defines register(subparsers) which adds its parser(s) with set_defaults(func=...).
-COMMANDS: tuple[str, ...] = ("mil.bench",)
+COMMANDS: tuple[str, ...] = ("mil.bench", "mil.cmd_trace")
 
 
 def build_parser() -> argparse.ArgumentParser:
