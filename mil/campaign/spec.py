@@ -74,7 +74,10 @@ class EnvelopeSpec:
     speed_path: str = "ego.speed"
     friction_path: str = "road.friction"
     gap_path: str = "actor.obstacle.visible.gap"
+    x_path: str = "actor.obstacle.x"
     duration_path: str = "duration"
+    approach_time: float = 1.0  # s of driving before the obstacle comes into view
+    half_length: float = 2.25  # m, obstacle centre to its near face (x = gap + v*t + this)
     low_factor: float = 0.8  # bisection bracket, as multiples of the physical limit
     high_factor: float = 2.5
     tolerance: float = 0.01  # bracket width at which bisection stops, share of the limit
@@ -89,6 +92,7 @@ class Campaign:
     runner: str | None
     time_limit: float
     kpis: tuple[str, ...] | None
+    criteria: tuple[Criterion, ...]
     sweeps: tuple[Sweep, ...]
     envelope: EnvelopeSpec | None
     limits: Limits
@@ -104,8 +108,12 @@ class Campaign:
                 cases.append(Case(len(cases), sweep.label, sweep.scenario, params, self.profile))
         return cases
 
-    def sweep(self, label: str) -> Sweep:
-        return next(s for s in self.sweeps if s.label == label)
+    def criteria_of(self, label: str) -> tuple[Criterion, ...]:
+        """The criteria of a sweep's runs (the campaign's own for envelope runs)."""
+        for sweep in self.sweeps:
+            if sweep.label == label:
+                return sweep.criteria
+        return self.criteria
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)
@@ -131,6 +139,7 @@ class Campaign:
             **{
                 **data,
                 "kpis": None if data["kpis"] is None else tuple(data["kpis"]),
+                "criteria": tuple(_criterion_from_dict(c) for c in data["criteria"]),
                 "sweeps": sweeps,
                 "envelope": envelope,
                 "limits": Limits(**data["limits"]),
@@ -322,7 +331,10 @@ def _envelope(data: Any, base: Path) -> EnvelopeSpec:
         speed_path=table.get("speed_path", str, EnvelopeSpec.speed_path),
         friction_path=table.get("friction_path", str, EnvelopeSpec.friction_path),
         gap_path=table.get("gap_path", str, EnvelopeSpec.gap_path),
+        x_path=table.get("x_path", str, EnvelopeSpec.x_path),
         duration_path=table.get("duration_path", str, EnvelopeSpec.duration_path),
+        approach_time=table.positive("approach_time", EnvelopeSpec.approach_time),
+        half_length=table.positive("half_length", EnvelopeSpec.half_length),
         low_factor=table.positive("low_factor", EnvelopeSpec.low_factor),
         high_factor=table.positive("high_factor", EnvelopeSpec.high_factor),
         tolerance=table.positive("tolerance", EnvelopeSpec.tolerance),
@@ -369,6 +381,8 @@ def parse_campaign(data: Mapping[str, Any], path: Path) -> Campaign:
     raw_envelope = top.get("envelope", dict, None)
     if bool(raw_sweeps) == (raw_envelope is not None):
         raise UserError(f"{path}: give either [[sweep]] tables or one [envelope] table")
+    if raw_envelope is not None and not criteria:
+        criteria = {"collision": Criterion("collision", equals=False)}  # avoided or not
     sweeps = tuple(_sweep(s, i, path, criteria) for i, s in enumerate(raw_sweeps))
     labels = [s.label for s in sweeps]
     if len(set(labels)) != len(labels):
@@ -384,6 +398,7 @@ def parse_campaign(data: Mapping[str, Any], path: Path) -> Campaign:
         runner=runner,
         time_limit=top.positive("time_limit", 300.0),
         kpis=None if kpis is None else tuple(kpis),
+        criteria=tuple(criteria.values()),
         sweeps=sweeps,
         envelope=None if raw_envelope is None else _envelope(raw_envelope, path),
         limits=_limits(top.get("limits", dict, {}), f"{path}: limits"),

@@ -1,0 +1,180 @@
+"""`mil campaign`: run a campaign (locally or on Dask), report it, export it, re-run one run."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from mil.campaign.case import FAULT_PATH, Case
+from mil.campaign.spec import Campaign, builtin_names, load_campaign
+from mil.errors import UserError
+
+
+def make_job(campaign: Campaign) -> Any:
+    """The campaign's run function; the FMU is built here, once, before anything is dispatched."""
+    from mil.campaign.jobs import FunctionJob, ScenarioJob, file_hash
+
+    if campaign.runner is not None:
+        return FunctionJob(campaign.runner)
+    from models.fmu_build import ensure_fmu
+
+    fmu = ensure_fmu()
+    return ScenarioJob(str(fmu), file_hash(fmu))
+
+
+def check_cases(campaign: Campaign, job: Any) -> None:
+    """Let the job refuse bad overrides up front (every sweep run, each envelope cell's first)."""
+    from mil.campaign import envelope
+
+    if campaign.envelope is None:
+        cases = campaign.cases()
+    else:
+        cells = envelope.results(campaign, [])
+        cases = [envelope.probe(campaign, k, c) for k, c in enumerate(cells)]
+    for case in cases:
+        params = tuple((p, v) for p, v in case.params if p != FAULT_PATH)
+        job.check(Case(case.run_id, case.sweep, case.scenario, params, case.profile))
+
+
+def make_executor(args: argparse.Namespace, job: Any, time_limit: float) -> Any:
+    from mil.campaign.executors import DaskExecutor, LocalExecutor
+
+    if args.scheduler or args.dask_local:
+        if args.workers:
+            raise UserError("--workers applies to local workers; Dask sizes its own cluster")
+        return DaskExecutor(
+            job, scheduler=args.scheduler, local_workers=args.dask_local, time_limit=time_limit
+        )
+    return LocalExecutor(job, workers=args.workers, time_limit=time_limit)
+
+
+def default_db(campaign: Campaign) -> Path:
+    return Path("results") / "campaigns" / f"{campaign.name}.sqlite"
+
+
+def _run(args: argparse.Namespace) -> int:
+    from mil.campaign.execute import run_campaign
+    from mil.campaign.store import Store
+
+    campaign = load_campaign(args.campaign)
+    time_limit = args.time_limit or campaign.time_limit
+    if time_limit <= 0:
+        raise UserError(f"--time-limit: must be > 0, got {time_limit}")
+    store = Store(args.db or default_db(campaign))
+    store.begin(campaign)
+    if args.retry_errors:
+        print(f"retrying {store.drop_errors()} runs that ended in an error", file=sys.stderr)
+    job = make_job(campaign)
+    check_cases(campaign, job)
+    with make_executor(args, job, time_limit) as executor:
+        summary = run_campaign(campaign, store, executor, job.fmu_hash)
+    print(
+        f"campaign {campaign.campaign_id}: {summary['runs']} runs, {summary['pass']} pass, "
+        f"{summary['fail']} fail, {summary['error']} error; results in {store.path}"
+    )
+    store.close()
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from mil.campaign.report import write_report
+    from mil.campaign.store import Store
+
+    store = Store.existing(args.db)
+    out = Path(args.out) if args.out else Path(args.db).with_suffix(".html")
+    write_report(store, out, args.x, args.y)
+    print(out)
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from mil.campaign.store import Store, export_csv, export_parquet
+
+    if not args.csv and not args.parquet:
+        raise UserError("campaign export: give --csv FILE and/or --parquet FILE")
+    store = Store.existing(args.db)
+    rows = store.rows()
+    if args.csv:
+        export_csv(rows, Path(args.csv))
+    if args.parquet:
+        export_parquet(rows, Path(args.parquet))
+    return 0
+
+
+def _rerun(args: argparse.Namespace) -> int:
+    from mil.campaign.store import Store
+
+    store = Store.existing(args.db)
+    campaign = store.campaign()
+    row = store.row(args.run)
+    overrides = {p: v for p, v in row.params.items() if p != FAULT_PATH}
+    if campaign.runner is not None:
+        from mil.campaign.jobs import FunctionJob
+
+        case = Case(row.run_id, row.sweep, row.scenario, tuple(overrides.items()), campaign.profile)
+        kpis = FunctionJob(campaign.runner)(case)
+        out = None
+    else:
+        from mil.runner import run_scenario
+        from mil.scenario import load_scenario
+
+        out = Path(
+            args.out or Path("results") / "rerun" / f"{campaign.campaign_id}-run{row.run_id}"
+        )
+        scenario = load_scenario(row.scenario, overrides=overrides)
+        kpis = dict(run_scenario(scenario, profile=campaign.profile, out_dir=out, plots=True).kpis)
+    print(json.dumps({"run": row.run_id, "params": overrides, "kpis": kpis, "out": str(out)}))
+    return 0
+
+
+def _list(args: argparse.Namespace) -> int:
+    for name in builtin_names():
+        campaign = load_campaign(name)
+        runs = len(campaign.cases()) if campaign.envelope is None else "bisection"
+        print(f"{name:12s} {runs!s:>10}  {campaign.description}")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("campaign", help="parameter sweeps: run, report, export, rerun")
+    sub = p.add_subparsers(dest="campaign_command", required=True)
+
+    r = sub.add_parser("run", help="run a campaign file or built-in campaign (resumes)")
+    r.add_argument("campaign", metavar="FILE|NAME")
+    r.add_argument("--db", help="results database (default results/campaigns/NAME.sqlite)")
+    r.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    where = r.add_mutually_exclusive_group()
+    where.add_argument(
+        "--scheduler", metavar="ADDR", help="an existing Dask scheduler tcp://HOST:PORT"
+    )
+    where.add_argument("--dask-local", type=int, metavar="N", help="start a Dask LocalCluster of N")
+    r.add_argument(
+        "--time-limit", type=float, metavar="S", help="seconds per run (default: file's)"
+    )
+    r.add_argument("--retry-errors", action="store_true", help="run again the runs that errored")
+    r.set_defaults(func=_run)
+
+    rep = sub.add_parser("report", help="write the campaign's HTML report")
+    rep.add_argument("db", metavar="DB")
+    rep.add_argument("--out", metavar="FILE", help="HTML file (default: DB with .html)")
+    rep.add_argument("--x", metavar="PARAM", help="outcome map x axis (parameter path)")
+    rep.add_argument("--y", metavar="PARAM", help="outcome map y axis (parameter path)")
+    rep.set_defaults(func=_report)
+
+    e = sub.add_parser("export", help="export the runs as CSV and/or Parquet")
+    e.add_argument("db", metavar="DB")
+    e.add_argument("--csv", metavar="FILE")
+    e.add_argument("--parquet", metavar="FILE", help="needs pyarrow")
+    e.set_defaults(func=_export)
+
+    rr = sub.add_parser("rerun", help="re-run one run of a campaign with plots and result files")
+    rr.add_argument("db", metavar="DB")
+    rr.add_argument("run", type=int, metavar="RUN")
+    rr.add_argument("--out", metavar="DIR", help="output folder (default results/rerun/...)")
+    rr.set_defaults(func=_rerun)
+
+    li = sub.add_parser("list", help="list the built-in campaigns")
+    li.set_defaults(func=_list)
