@@ -1,4 +1,4 @@
-"""The controller's own description of the ego vehicle: geometry and the bicycle-model values.
+"""The controller's own description of the ego vehicle: geometry, bicycle-model and actuator values.
 
 It is never read from the plant: the geometry comes from the vehicle's drawings, the dynamic
 values from the identification procedure (`mil identify`), kept in `vehicle_sedan.toml`.
@@ -6,7 +6,13 @@ values from the identification procedure (`mil identify`), kept in `vehicle_seda
 
 from __future__ import annotations
 
+import dataclasses
+import math
+import tomllib
 from dataclasses import dataclass
+from pathlib import Path
+
+DEFAULT_VEHICLE_FILE = Path(__file__).with_name("vehicle_sedan.toml")
 
 
 @dataclass(frozen=True)
@@ -22,3 +28,71 @@ class VehicleConfig:
     cf: float = 1.0e5  # front axle cornering stiffness, N/rad
     cr: float = 1.2e5  # rear axle cornering stiffness, N/rad
     steering_ratio: float = 16.0  # steering-wheel angle per road-wheel angle
+    steering_lag: float = 0.05  # first-order time constant, command to road-wheel angle, s
+    steering_rate_limit: float = 0.5  # road-wheel angle rate limit, rad/s
+    max_road_wheel_angle: float = 0.5  # rad
+    wheel_radius: float = 0.31  # effective rolling radius, m
+    rotating_mass: float = 40.0  # translational equivalent of the rotating parts, kg
+    drag_area: float = 0.65  # drag coefficient times frontal area, m^2
+    air_density: float = 1.2  # kg/m^3
+    rolling_resistance: float = 0.012  # rolling resistance coefficient, -
+    brake_gain: float = 1.0  # realised braking deceleration per demanded deceleration, -
+    brake_dead_time: float = 0.35  # s
+    brake_build_up: float = 0.3  # time for a full-range demand step to build up, s
+    max_brake_decel: float = 10.0  # largest brake demand the brake system takes, m/s^2
+    max_drive_torque: float = 4000.0  # at the driven axle, N m
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if not math.isfinite(value):
+                raise ValueError(f"VehicleConfig.{f.name}: must be finite, got {value!r}")
+            if value < 0.0 or (value == 0.0 and f.name not in _MAY_BE_ZERO):
+                raise ValueError(f"VehicleConfig.{f.name}: must be positive, got {value!r}")
+
+    @property
+    def wheelbase(self) -> float:
+        return self.lf + self.lr
+
+    @property
+    def effective_mass(self) -> float:
+        """Mass the longitudinal forces accelerate, rotating parts included."""
+        return self.mass + self.rotating_mass
+
+    def resistance_force(self, speed: float) -> float:
+        """Aerodynamic drag plus rolling resistance at a forward speed, N (opposing motion)."""
+        drag = 0.5 * self.air_density * self.drag_area * speed * abs(speed)
+        rolling = self.rolling_resistance * self.mass * 9.81 * math.copysign(1.0, speed)
+        return drag + (rolling if speed != 0.0 else 0.0)
+
+
+_MAY_BE_ZERO = frozenset({"rotating_mass", "drag_area", "rolling_resistance", "brake_dead_time"})
+
+
+def vehicle_from_dict(data: dict, source: str) -> VehicleConfig:
+    """Builds a VehicleConfig from a flat table; `source` names where it came from for errors."""
+    known = {f.name for f in dataclasses.fields(VehicleConfig)}
+    values: dict[str, float] = {}
+    for key, value in data.items():
+        if key not in known:
+            raise ValueError(f"{source}: unknown key {key!r} (known: {', '.join(sorted(known))})")
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ValueError(f"{source}: key {key!r} must be a number, got {value!r}")
+        values[key] = float(value)
+    try:
+        return VehicleConfig(**values)
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from None
+
+
+def load_vehicle(path: Path | str = DEFAULT_VEHICLE_FILE) -> VehicleConfig:
+    """Reads a vehicle TOML file (flat keys, the field names of VehicleConfig)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read vehicle file ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML ({exc})") from None
+    data.pop("identification", None)
+    return vehicle_from_dict(data, str(path))

@@ -1,0 +1,316 @@
+"""Lateral path tracking: linear MPC on a dynamic bicycle model in path-error coordinates (OSQP).
+
+State x = (e1, e1', e2, e2', delta): lateral error of the centre of gravity and its rate, heading
+error and its rate, and the road-wheel angle, which follows the command u through the steering
+actuator's first-order lag (the lag is compensated because the MPC predicts it). The path's
+yaw rate v*kappa enters as a measured disturbance previewed along the horizon; the references
+of x and u are the steady-state cornering values for that curvature (curvature feedforward).
+The continuous model is built with `control.ss`, discretised by zero-order hold with
+`control.c2d` at the prediction step; the terminal cost is the `control.dlqr` Riccati matrix.
+
+Speed scheduling: the models (and their terminal costs) are computed once, for a grid of speed
+bands; one OSQP problem is set up once and, when the speed enters another band, only its matrix
+values are updated (same sparsity), so there is never a new setup in the loop. Each solve is
+warm-started from the previous solution shifted by one controller period.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import control
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from controller.path_frame import PathFrame
+from controller.types import EgoState, LateralOutput, Plan
+from controller.vehicle import VehicleConfig
+
+NX = 5  # e1, e1', e2, e2', delta
+
+
+@dataclass(frozen=True)
+class LateralMpcConfig:
+    dt: float = 0.01  # controller period, s
+    model_dt: float = 0.02  # prediction step, s
+    horizon: int = 40  # prediction steps
+    q_lateral: float = 300.0  # weight on e1, 1/m^2
+    q_lateral_rate: float = 5.0  # weight on e1', s^2/m^2
+    q_heading: float = 2000.0  # weight on e2, 1/rad^2
+    q_heading_rate: float = 50.0  # weight on e2', s^2/rad^2
+    r_steer: float = 100.0  # weight on the road-wheel command's deviation from feedforward
+    r_steer_step: float = 3000.0  # weight on the command's change per prediction step
+    rate_margin: float = 0.9  # share of the steering rate limit the MPC may use
+    angle_margin: float = 0.95  # share of the road-wheel angle limit the MPC may use
+    speed_min: float = 2.0  # below this the model of speed_min is used, m/s
+    speed_max: float = 45.0  # m/s
+    speed_band: float = 0.5  # width of a speed band of the schedule, m/s
+    max_iter: int = 200  # OSQP iterations per solve
+    eps_abs: float = 1e-5
+    eps_rel: float = 1e-5
+
+    def __post_init__(self) -> None:
+        positive = ("dt", "model_dt", "speed_min", "speed_band", "max_iter", "eps_abs", "eps_rel")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(
+                    f"LateralMpcConfig.{name}: must be positive, got {getattr(self, name)!r}"
+                )
+        for name in ("q_lateral", "q_lateral_rate", "q_heading", "q_heading_rate", "r_steer_step"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(
+                    f"LateralMpcConfig.{name}: must be >= 0, got {getattr(self, name)!r}"
+                )
+        if not self.r_steer > 0:
+            raise ValueError(f"LateralMpcConfig.r_steer: must be positive, got {self.r_steer!r}")
+        if self.horizon < 2:
+            raise ValueError(f"LateralMpcConfig.horizon: must be >= 2, got {self.horizon!r}")
+        for name in ("rate_margin", "angle_margin"):
+            if not 0 < getattr(self, name) <= 1:
+                raise ValueError(
+                    f"LateralMpcConfig.{name}: must be in (0, 1], got {getattr(self, name)!r}"
+                )
+        if not self.speed_max > self.speed_min:
+            raise ValueError("LateralMpcConfig.speed_max: must be above speed_min")
+
+
+@dataclass(frozen=True)
+class _BandModel:
+    """One speed band: the condensed QP's Hessian and linear-term maps, fallback and references.
+
+    Over the horizon the predicted states are X = Phi x0 + Gamma u + Psi d (d the path yaw rate
+    per step), so the QP in the commands u alone has the Hessian `hessian` and the linear term
+    q = gx @ x0 + gd @ d + gu * u_prev.
+    """
+
+    speed: float
+    hessian: np.ndarray  # (N, N)
+    gx: np.ndarray  # (N, 5)
+    gd: np.ndarray  # (N, N + 1)
+    gain: np.ndarray  # (5,) dlqr gain, the fallback law u = u_ref - gain (x - x_ref)
+    x_ss: np.ndarray  # (5,) steady-state state per unit of path yaw rate
+    u_ss: float  # steady-state road-wheel command per unit of path yaw rate
+
+
+def error_dynamics(vehicle: VehicleConfig, speed: float) -> control.StateSpace:
+    """Continuous path-error bicycle model at a speed: inputs (u, v*kappa), outputs the state."""
+    m, iz, lf, lr = vehicle.mass, vehicle.iz, vehicle.lf, vehicle.lr
+    cf, cr, tau, v = vehicle.cf, vehicle.cr, vehicle.steering_lag, speed
+    a = np.zeros((NX, NX))
+    a[0, 1] = 1.0
+    a[1, 1] = -(cf + cr) / (m * v)
+    a[1, 2] = (cf + cr) / m
+    a[1, 3] = (cr * lr - cf * lf) / (m * v)
+    a[1, 4] = cf / m
+    a[2, 3] = 1.0
+    a[3, 1] = (cr * lr - cf * lf) / (iz * v)
+    a[3, 2] = (cf * lf - cr * lr) / iz
+    a[3, 3] = -(cf * lf**2 + cr * lr**2) / (iz * v)
+    a[3, 4] = cf * lf / iz
+    a[4, 4] = -1.0 / tau
+    b = np.zeros((NX, 2))
+    b[4, 0] = 1.0 / tau
+    b[1, 1] = (cr * lr - cf * lf) / (m * v) - v
+    b[3, 1] = -(cf * lf**2 + cr * lr**2) / (iz * v)
+    return control.ss(a, b, np.eye(NX), np.zeros((NX, 2)))
+
+
+def _steady_state(sys: control.StateSpace) -> tuple[np.ndarray, float]:
+    """Steady cornering per unit path yaw rate: e1 = e1' = e2' = 0, solve for e2, delta = u."""
+    a, b = np.asarray(sys.A), np.asarray(sys.B)
+    # rows 1 and 3 (e1'' and e2'') with unknowns e2 and delta (= u)
+    m = np.array([[a[1, 2], a[1, 4]], [a[3, 2], a[3, 4]]])
+    rhs = -np.array([b[1, 1], b[3, 1]])
+    e2, delta = np.linalg.solve(m, rhs)
+    x = np.zeros(NX)
+    x[2] = e2
+    x[4] = delta
+    return x, float(delta)
+
+
+class LateralMpc:
+    """Follows a Plan with the front road-wheel angle; outputs the steering-wheel angle command."""
+
+    def __init__(self, config: LateralMpcConfig, vehicle: VehicleConfig) -> None:
+        self.config = config
+        self.vehicle = vehicle
+        self._n = config.horizon
+        self._q = np.diag(
+            [config.q_lateral, config.q_lateral_rate, config.q_heading, config.q_heading_rate, 0.0]
+        )
+        self._rate_step = config.rate_margin * vehicle.steering_rate_limit * config.model_dt
+        self._rate_cycle = config.rate_margin * vehicle.steering_rate_limit * config.dt
+        self._angle_max = config.angle_margin * vehicle.max_road_wheel_angle
+        n_bands = int(math.floor((config.speed_max - config.speed_min) / config.speed_band)) + 1
+        speeds = config.speed_min + config.speed_band * np.arange(n_bands)
+        self._bands = [self._band_model(float(v)) for v in speeds]
+        self._triu = _upper_triangle_csc(self._n)
+        self._setup()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forgets the previous command, warm start and plan (a new manoeuvre)."""
+        self._u_prev = 0.0
+        self._frame: PathFrame | None = None
+        self._plan: Plan | None = None
+        self._warm: np.ndarray | None = None
+        self.failures = 0
+        self.last_status = ""
+
+    # ---- the model per speed band ---------------------------------------------------------
+    def _band_model(self, speed: float) -> _BandModel:
+        cfg, n = self.config, self._n
+        sys_c = error_dynamics(self.vehicle, speed)
+        sys_d = control.c2d(sys_c, cfg.model_dt, method="zoh")
+        ad = np.asarray(sys_d.A)
+        bd = np.asarray(sys_d.B)[:, 0]
+        ed = np.asarray(sys_d.B)[:, 1]
+        gain, terminal, _ = control.dlqr(ad, bd[:, None], self._q, np.array([[cfg.r_steer]]))
+        x_ss, u_ss = _steady_state(sys_c)
+
+        powers = [np.eye(NX)]
+        for _ in range(n):
+            powers.append(ad @ powers[-1])
+        phi = np.vstack(powers[1:])  # (N*5, 5): x_k for k = 1..N
+        gamma = np.zeros((NX * n, n))
+        psi = np.zeros((NX * n, n))
+        for k in range(1, n + 1):
+            for j in range(k):
+                gamma[NX * (k - 1) : NX * k, j] = powers[k - 1 - j] @ bd
+                psi[NX * (k - 1) : NX * k, j] = powers[k - 1 - j] @ ed
+        qbar = np.zeros((NX * n, NX * n))
+        for k in range(n):
+            qbar[NX * k : NX * (k + 1), NX * k : NX * (k + 1)] = self._q
+        qbar[NX * (n - 1) :, NX * (n - 1) :] = terminal
+        diff = np.eye(n) - np.eye(n, k=-1)
+        gq = gamma.T @ qbar
+        hessian = 2.0 * (gq @ gamma + cfg.r_steer * np.eye(n) + cfg.r_steer_step * diff.T @ diff)
+        x_ref = np.zeros((NX * n, n + 1))  # X_ref = x_ref @ d, stages 1..N use d_1..d_N
+        for k in range(1, n + 1):
+            x_ref[NX * (k - 1) : NX * k, k] = x_ss
+        psi_full = np.hstack([psi, np.zeros((NX * n, 1))])
+        u_ref = np.hstack([np.eye(n), np.zeros((n, 1))]) * u_ss
+        gd = 2.0 * (gq @ (psi_full - x_ref)) - 2.0 * cfg.r_steer * u_ref
+        return _BandModel(
+            speed=speed,
+            hessian=0.5 * (hessian + hessian.T),
+            gx=2.0 * gq @ phi,
+            gd=gd,
+            gain=np.asarray(gain)[0],
+            x_ss=x_ss,
+            u_ss=u_ss,
+        )
+
+    def _band_index(self, speed: float) -> int:
+        cfg = self.config
+        i = round((min(max(speed, cfg.speed_min), cfg.speed_max) - cfg.speed_min) / cfg.speed_band)
+        return min(int(i), len(self._bands) - 1)
+
+    # ---- the QP in u: box on the angle, bounds on the step between commands ----------------
+    def _setup(self) -> None:
+        n = self._n
+        self._band = self._band_index(25.0)
+        rows, cols, indptr = self._triu
+        h = self._bands[self._band].hessian
+        hessian = sp.csc_matrix((h[rows, cols], rows, indptr), shape=(n, n))
+        diff = np.eye(n) - np.eye(n, k=-1)
+        a = sp.csc_matrix(np.vstack([np.eye(n), diff]))
+        self._l = np.concatenate([np.full(n, -self._angle_max), np.full(n, -self._rate_step)])
+        self._u = np.concatenate([np.full(n, self._angle_max), np.full(n, self._rate_step)])
+        self._solver = osqp.OSQP()
+        self._solver.setup(
+            hessian,
+            np.zeros(n),
+            a,
+            self._l,
+            self._u,
+            verbose=False,
+            warm_starting=True,
+            polishing=False,
+            max_iter=self.config.max_iter,
+            eps_abs=self.config.eps_abs,
+            eps_rel=self.config.eps_rel,
+        )
+
+    def _load_band(self, index: int) -> None:
+        rows, cols, _ = self._triu
+        self._solver.update(Px=self._bands[index].hessian[rows, cols])
+        self._band = index
+
+    # ---- one cycle --------------------------------------------------------------------------
+    def step(self, ego: EgoState, plan: Plan) -> LateralOutput:
+        """One control cycle: errors against the plan, one QP solve, the steering-wheel command."""
+        cfg, n = self.config, self._n
+        if plan is not self._plan:
+            self._frame = PathFrame(plan)
+            self._plan = plan
+        frame = self._frame
+        assert frame is not None
+        point = frame.project(ego.x, ego.y)
+        e2 = _wrap(ego.yaw - point.heading)
+        vx = ego.vx
+        speed = min(max(vx, cfg.speed_min), cfg.speed_max)
+        index = self._band_index(vx)
+        if index != self._band:
+            self._load_band(index)
+        band = self._bands[index]
+
+        s_dot = max(vx, 0.0) * math.cos(e2) - ego.vy * math.sin(e2)
+        x0 = np.array(
+            [
+                point.lateral_error,
+                ego.vy * math.cos(e2) + vx * math.sin(e2),
+                e2,
+                ego.yaw_rate - s_dot * point.curvature,
+                ego.road_wheel_angle,
+            ]
+        )
+        s_pred = point.s + speed * cfg.model_dt * np.arange(n + 1)
+        d = speed * frame.curvature(s_pred)  # path yaw rate over the horizon
+        q = band.gx @ x0 + band.gd @ d
+        q[0] -= 2.0 * cfg.r_steer_step * self._u_prev
+        self._l[n] = self._u_prev - self._rate_cycle
+        self._u[n] = self._u_prev + self._rate_cycle
+        self._solver.update(q=q, l=self._l, u=self._u)
+        if self._warm is not None:
+            self._solver.warm_start(x=self._warm)
+        result = self._solver.solve()
+        status = result.info.status
+        self.last_status = status
+        if status in ("solved", "solved inaccurate"):
+            command = float(result.x[0])
+            self._warm = self._shifted(result.x)
+        else:
+            self.failures += 1
+            command = band.u_ss * d[0] - float(band.gain @ (x0 - band.x_ss * d[0]))
+            self._warm = None
+        command = min(
+            max(command, self._u_prev - self._rate_cycle), self._u_prev + self._rate_cycle
+        )
+        command = min(max(command, -self._angle_max), self._angle_max)
+        self._u_prev = command
+        return LateralOutput(
+            steering_wheel_angle=command * self.vehicle.steering_ratio,
+            lateral_error=point.lateral_error,
+            heading_error=e2,
+        )
+
+    def _shifted(self, u: np.ndarray) -> np.ndarray:
+        """The command sequence advanced by one controller period: the next solve's start."""
+        frac = self.config.dt / self.config.model_dt
+        u_next = np.concatenate([u[1:], u[-1:]])
+        return (1.0 - frac) * u + frac * u_next
+
+
+def _upper_triangle_csc(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Row and column indices of a dense n x n upper triangle in CSC order, and its indptr."""
+    rows = np.concatenate([np.arange(j + 1) for j in range(n)])
+    cols = np.concatenate([np.full(j + 1, j) for j in range(n)])
+    indptr = np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])
+    return rows, cols, indptr
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
