@@ -22,20 +22,28 @@ UNITS = {"km/h": 1.0 / 3.6, "deg": math.pi / 180.0, "": 1.0}
 RANGE_KEYS = {"start", "stop", "step", "num", "unit", "values"}
 
 
-def _is_axis_table(value: Any) -> bool:
+BOUND_KEYS = {"low", "high", "unit"}
+
+
+def _is_axis_table(value: Any, keys: set[str] = RANGE_KEYS) -> bool:
     """A table that describes one axis (a range or unit-tagged values), not a nested path."""
-    return isinstance(value, Mapping) and bool(value) and set(value) <= RANGE_KEYS
+    return isinstance(value, Mapping) and bool(value) and set(value) <= keys
 
 
-def flatten(table: Mapping[str, Any], where: str, prefix: str = "") -> dict[str, Any]:
-    """Dotted paths from a table, so `ego.speed = ...` and `"ego.speed" = ...` mean the same."""
+def flatten(
+    table: Mapping[str, Any], where: str, prefix: str = "", leaf: set[str] = RANGE_KEYS
+) -> dict[str, Any]:
+    """Dotted paths from a table, so `ego.speed = ...` and `"ego.speed" = ...` mean the same.
+
+    A table whose keys all belong to `leaf` is a value (a range, bounds), not a nested path.
+    """
     flat: dict[str, Any] = {}
     for key, value in table.items():
         path = f"{prefix}{key}"
-        if isinstance(value, Mapping) and not _is_axis_table(value):
+        if isinstance(value, Mapping) and not _is_axis_table(value, leaf):
             if not value:
                 raise UserError(f"{where}: '{path}' is an empty table; give it a value")
-            flat.update(flatten(value, where, f"{path}."))
+            flat.update(flatten(value, where, f"{path}.", leaf))
         else:
             flat[path] = value
     return flat
@@ -134,7 +142,7 @@ def _bounds(spec: Any, where: str) -> tuple[float, float, float]:
         if len(spec) != 2:
             raise UserError(f"{where}: expected [low, high], got {spec!r}")
         low, high, scale = spec[0], spec[1], 1.0
-    elif isinstance(spec, Mapping) and set(spec) <= {"low", "high", "unit"}:
+    elif _is_axis_table(spec, BOUND_KEYS):
         if "low" not in spec or "high" not in spec:
             raise UserError(f"{where}: needs 'low' and 'high'")
         low, high = spec["low"], spec["high"]
@@ -149,7 +157,10 @@ def _bounds(spec: Any, where: str) -> tuple[float, float, float]:
 
 def sample(method: str, n: int, seed: int, bounds: Mapping[str, Any], where: str) -> list[Params]:
     """`n` seeded samples: independent uniform ("random") or Latin-hypercube ("lhs")."""
-    flat = {p: _bounds(s, f"{where}.params.{p}") for p, s in flatten(bounds, where).items()}
+    flat = {
+        p: _bounds(s, f"{where}.params.{p}")
+        for p, s in flatten(bounds, where, leaf=BOUND_KEYS).items()
+    }
     if not flat:
         raise UserError(f"{where}.params: no parameters to sample")
     rng = np.random.default_rng(seed)
