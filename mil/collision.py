@@ -1,0 +1,149 @@
+"""Collision and clearance between oriented rectangular footprints (ego against every actor).
+
+Between two communication points the ego's pose is interpolated linearly and each actor's state
+is propagated exactly; the check runs at `step` (1 ms) wherever the two footprints could touch
+within the interval (a bounding-circle test decides), so a contact is found to 1 ms. The impact
+speed is the norm of the relative velocity over ground at the first contact.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from models.actors import ActorSpec, ActorState, propagate
+
+Point = tuple[float, float]
+NEAR = 2.0  # m: below this clearance the smallest distance is also sampled at `step`
+
+
+def corners(cx: float, cy: float, yaw: float, length: float, width: float) -> list[Point]:
+    """The rectangle's corners, counter-clockwise, from the front-left."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    hl, hw = 0.5 * length, 0.5 * width
+    out = []
+    for lx, ly in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)):
+        out.append((cx + c * lx - s * ly, cy + s * lx + c * ly))
+    return out
+
+
+def _separated_on_axes(a: Sequence[Point], b: Sequence[Point]) -> bool:
+    for i in range(2):
+        (x0, y0), (x1, y1) = a[i], a[i + 1]
+        nx, ny = y0 - y1, x1 - x0
+        pa = [nx * x + ny * y for x, y in a]
+        pb = [nx * x + ny * y for x, y in b]
+        if max(pa) < min(pb) or max(pb) < min(pa):
+            return True
+    return False
+
+
+def intersect(a: Sequence[Point], b: Sequence[Point]) -> bool:
+    """Whether two rectangles (corner lists) overlap or touch (separating-axis test)."""
+    return not (_separated_on_axes(a, b) or _separated_on_axes(b, a))
+
+
+def _point_segment(p: Point, q0: Point, q1: Point) -> float:
+    dx, dy = q1[0] - q0[0], q1[1] - q0[1]
+    den = dx * dx + dy * dy
+    u = 0.0 if den == 0.0 else ((p[0] - q0[0]) * dx + (p[1] - q0[1]) * dy) / den
+    u = min(1.0, max(0.0, u))
+    return math.hypot(p[0] - q0[0] - u * dx, p[1] - q0[1] - u * dy)
+
+
+def distance(a: Sequence[Point], b: Sequence[Point]) -> float:
+    """Smallest distance between two rectangles; 0 when they overlap."""
+    if intersect(a, b):
+        return 0.0
+    best = math.inf
+    for points, poly in ((a, b), (b, a)):
+        for p in points:
+            for i in range(4):
+                best = min(best, _point_segment(p, poly[i], poly[(i + 1) % 4]))
+    return best
+
+
+@dataclass(frozen=True)
+class EgoSample:
+    """The ego's footprint centre, yaw and velocity over ground (road frame) at one instant."""
+
+    t: float
+    x: float
+    y: float
+    yaw: float
+    vx: float
+    vy: float
+
+
+@dataclass(frozen=True)
+class Contact:
+    t: float
+    actor: str
+    impact_speed: float
+
+
+class CollisionMonitor:
+    """Tracks the first contact and the smallest footprint clearance over a run."""
+
+    def __init__(
+        self, ego_length: float, ego_width: float, actors: Sequence[ActorSpec], step: float = 1e-3
+    ) -> None:
+        self.ego_length, self.ego_width = ego_length, ego_width
+        self.actors = tuple(actors)
+        self.step = step
+        self.contact: Contact | None = None
+        self.min_distance = math.inf
+        self._ego_r = 0.5 * math.hypot(ego_length, ego_width)
+        self._r = [0.5 * math.hypot(a.length, a.width) for a in self.actors]
+
+    def _sample(self, e: EgoSample, i: int, st: ActorState) -> tuple[float, bool]:
+        """Clearance to actor i and whether the footprints touch, at one instant."""
+        spec = self.actors[i]
+        lower = math.hypot(e.x - st.x, e.y - st.y) - self._ego_r - self._r[i]
+        if lower > 0.0 and lower >= self.min_distance:
+            return lower, False
+        ego = corners(e.x, e.y, e.yaw, self.ego_length, self.ego_width)
+        act = corners(st.x, st.y, st.heading, spec.length, spec.width)
+        d = distance(ego, act)
+        return d, d == 0.0
+
+    def check(self, e0: EgoSample, e1: EgoSample, states: Sequence[ActorState]) -> Contact | None:
+        """Check the interval from e0 to e1 with the actors' states at e0.t; the first contact."""
+        h = e1.t - e0.t
+        n = max(1, round(h / self.step))
+        for i, st in enumerate(states):
+            d0, hit = self._sample(e0, i, st)
+            self.min_distance = min(self.min_distance, d0)
+            if hit:
+                return self._record(e0, i, st)
+            reach = (math.hypot(e0.vx - st.vx, e0.vy - st.vy) + abs(st.accel) * h + 5.0) * h
+            if d0 > reach + self._ego_r * abs(e1.yaw - e0.yaw) + NEAR:
+                continue
+            for k in range(1, n + 1):
+                u = k / n
+                e = _lerp(e0, e1, u)
+                s = propagate(st, u * h)
+                d, hit = self._sample(e, i, s)
+                self.min_distance = min(self.min_distance, d)
+                if hit:
+                    return self._record(e, i, s)
+        return None
+
+    def _record(self, e: EgoSample, i: int, st: ActorState) -> Contact:
+        self.min_distance = 0.0
+        if self.contact is None:
+            speed = math.hypot(e.vx - st.vx, e.vy - st.vy)
+            self.contact = Contact(t=e.t, actor=self.actors[i].name, impact_speed=speed)
+        return self.contact
+
+
+def _lerp(a: EgoSample, b: EgoSample, u: float) -> EgoSample:
+    return EgoSample(
+        t=a.t + u * (b.t - a.t),
+        x=a.x + u * (b.x - a.x),
+        y=a.y + u * (b.y - a.y),
+        yaw=a.yaw + u * (b.yaw - a.yaw),
+        vx=a.vx + u * (b.vx - a.vx),
+        vy=a.vy + u * (b.vy - a.vy),
+    )

@@ -1,0 +1,335 @@
+"""The co-simulation master: plant FMU, other road users, sensor, driver and controller in one loop.
+
+Time advances in fixed communication steps `h` (default 10 ms). At each communication point t_k:
+1. the ego state is the plant's output at t_k; each actor's gap is taken and its events and
+   reveal evaluated (so an event fires at the first communication point at or past its trigger);
+2. if the controller is due (every `controller_period`, default 10 ms = 100 Hz), the sensor
+   measures and the controller turns the object list into a new actuator command;
+3. the command (plus any driver pedal) is held constant over [t_k, t_k + h]: sample-and-hold, an
+   input set at t_k applies over the whole next step, and between controller cycles the last
+   command is held;
+4. the plant steps by h (its own internal step is 1 ms), the actors advance exactly by h, and the
+   collision monitor checks the interval at 1 ms.
+Every sample is recorded: row k holds the state at t_k, the command applied from t_k and the
+diagnostics of the latest controller cycle. Nothing here reads a clock or an unseeded random
+source, so the same inputs give bit-identical recordings.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any, Protocol
+
+import numpy as np
+
+from controller.types import (
+    ActuatorCommand,
+    ControllerInput,
+    Diagnostics,
+    DriverInput,
+    EgoState,
+    Mode,
+    ObjectClass,
+    Plan,
+    RoadInfo,
+    SensedObject,
+)
+from mil.collision import CollisionMonitor, Contact, EgoSample
+from mil.errors import UserError
+from mil.scenario import Scenario
+from models.actors import Actor
+from models.driver import Driver
+from models.sensor import Detection, EgoPose, Sensor
+
+MODE_CODES: dict[Mode, int] = {m: i for i, m in enumerate(Mode)}
+MODE_LEGEND = ", ".join(f"{i} {m.value}" for m, i in MODE_CODES.items())
+
+
+@dataclass(frozen=True)
+class Channel:
+    name: str
+    unit: str
+    description: str
+
+
+EGO_CHANNELS: tuple[Channel, ...] = (
+    Channel("t", "s", "simulation time"),
+    Channel("x", "m", "ego centre of gravity, road x"),
+    Channel("y", "m", "ego centre of gravity, road y (left positive)"),
+    Channel("yaw", "rad", "ego yaw angle"),
+    Channel("vx", "m/s", "ego longitudinal speed, body frame"),
+    Channel("vy", "m/s", "ego lateral speed, body frame"),
+    Channel("yaw_rate", "rad/s", "ego yaw rate"),
+    Channel("ax", "m/s^2", "ego longitudinal acceleration, body frame (IMU, no gravity)"),
+    Channel("ay", "m/s^2", "ego lateral acceleration, body frame (IMU, no gravity)"),
+    Channel("road_wheel_angle", "rad", "mean front road-wheel angle"),
+    Channel("steering_wheel_angle", "rad", "steering-wheel angle (plant)"),
+    Channel("side_slip", "rad", "ego side-slip angle at the centre of gravity"),
+    Channel("x_front", "m", "ego front-bumper centre, road x"),
+    Channel("mu", "1", "road friction under the ego's front axle"),
+    Channel("cmd_steering_wheel_angle", "rad", "controller command: steering-wheel angle"),
+    Channel("cmd_brake_decel", "m/s^2", "controller command: brake deceleration demand"),
+    Channel("cmd_drive_torque", "N m", "controller command: drive torque at the driven axle"),
+    Channel("brake_decel", "m/s^2", "brake deceleration demand applied to the plant"),
+    Channel("drive_torque", "N m", "drive torque applied to the plant"),
+    Channel("driver_steer_torque", "N m", "driver's steering torque"),
+    Channel("driver_brake_pedal", "1", "driver's brake pedal, 0..1"),
+    Channel("mode", "1", f"controller mode: {MODE_LEGEND}"),
+    Channel("a_target", "m/s^2", "controller's target acceleration (negative when braking)"),
+    Channel("target_id", "1", "id of the selected target (NaN: none)"),
+    Channel("gap", "m", "controller's gap to the selected target (NaN: none)"),
+    Channel("L_w", "m", "warning distance L_w (NaN: no target)"),
+    Channel("L_b", "m", "braking-trigger distance L_b (NaN: no target)"),
+    Channel("L_s", "m", "braking minimum safety distance L_s (NaN: no target)"),
+    Channel("ttc_inv", "1/s", "inverse time to collision (NaN: no target)"),
+    Channel("lateral_error", "m", "path-tracking lateral error"),
+    Channel("heading_error", "rad", "path-tracking heading error"),
+    Channel("n_objects", "1", "objects in the sensor's list this cycle"),
+)
+
+
+def actor_channels(name: str) -> tuple[Channel, ...]:
+    return (
+        Channel(f"{name}.x", "m", f"{name}: footprint centre, road x"),
+        Channel(f"{name}.y", "m", f"{name}: footprint centre, road y"),
+        Channel(f"{name}.heading", "rad", f"{name}: heading"),
+        Channel(f"{name}.speed", "m/s", f"{name}: speed along its heading"),
+        Channel(f"{name}.vy", "m/s", f"{name}: velocity over ground, road y"),
+        Channel(f"{name}.gap", "m", f"{name}: gap from the ego front bumper to its nearest face"),
+        Channel(f"{name}.revealed", "1", f"{name}: 1 once no longer occluded"),
+        Channel(f"{name}.detected", "1", f"{name}: 1 when in this cycle's object list"),
+    )
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    step: float = 0.01  # communication step, s
+    controller_period: float = 0.01  # s, a whole multiple of step
+    collision_step: float = 0.001  # s
+    stop_on_collision: bool = True  # nothing after a contact is physical
+
+
+@dataclass(frozen=True)
+class EgoGeometry:
+    """What the bench needs of the ego's shape: footprint and where the CG and axles sit."""
+
+    length: float
+    width: float
+    cg_to_front: float  # CG to front bumper, m
+    lf: float  # CG to front axle, m
+    lr: float  # CG to rear axle, m
+
+
+class PlantLike(Protocol):
+    def step(self, inputs: Any, h: float) -> Any: ...
+
+
+class ControllerLike(Protocol):
+    def step(self, inp: ControllerInput) -> tuple[ActuatorCommand, Diagnostics]: ...
+
+
+@dataclass(frozen=True)
+class Recording:
+    channels: tuple[Channel, ...]
+    data: dict[str, np.ndarray]
+    plans: tuple[tuple[float, Plan], ...]
+    contact: Contact | None
+    min_distance: float
+
+
+def _nan(v: float | None) -> float:
+    return math.nan if v is None else float(v)
+
+
+def to_sensed(d: Detection) -> SensedObject:
+    """A sensor detection in the controller's own type (same frame: ego body, front bumper)."""
+    return SensedObject(
+        id=d.id,
+        t_measured=d.t_measured,
+        x=d.x,
+        y=d.y,
+        vx=d.vx,
+        vy=d.vy,
+        length=d.length,
+        width=d.width,
+        heading=d.heading,
+        cls=ObjectClass(d.cls),
+    )
+
+
+def simulate(
+    scenario: Scenario,
+    plant: PlantLike,
+    make_inputs: Callable[..., Any],
+    controller: ControllerLike,
+    geometry: EgoGeometry,
+    config: LoopConfig | None = None,
+) -> Recording:
+    """Run the scenario to its end (or first contact); `plant` must already be at its start.
+
+    `make_inputs(steering_wheel_angle=, brake_decel=, drive_torque=, mu=)` builds the plant's
+    input record; the plant's `step(inputs, h)` returns outputs with the EgoState fields.
+    """
+    config = config or LoopConfig()
+    h = config.step
+    ratio = round(config.controller_period / h)
+    if ratio < 1 or abs(ratio * h - config.controller_period) > 1e-12:
+        raise UserError(
+            f"controller period {config.controller_period} s is not a whole multiple "
+            f"of the communication step {h} s"
+        )
+    n_steps = round(scenario.duration / h)
+    road = scenario.road
+    road_info = RoadInfo(road.lane_width, road.lanes_left, road.lanes_right, road.friction)
+    actors = [Actor(spec) for spec in scenario.actors]
+    primary = scenario.primary_actor
+    i_primary = scenario.actors.index(primary) if primary is not None else None
+    sensor = Sensor(scenario.sensor)
+    driver = Driver(scenario.driver)
+    monitor = CollisionMonitor(
+        geometry.length, geometry.width, scenario.actors, config.collision_step
+    )
+    channels = EGO_CHANNELS + tuple(c for a in scenario.actors for c in actor_channels(a.name))
+    rows: dict[str, list[float]] = {c.name: [] for c in channels}
+    plans: list[tuple[float, Plan]] = []
+    ego = EgoState(
+        t=0.0,
+        x=-geometry.cg_to_front,
+        y=scenario.ego.y,
+        yaw=0.0,
+        vx=scenario.ego.speed,
+        vy=0.0,
+        yaw_rate=0.0,
+        ax=0.0,
+        ay=0.0,
+        road_wheel_angle=0.0,
+        steering_wheel_angle=0.0,
+    )
+    side_slip = 0.0
+    cmd = ActuatorCommand(0.0, 0.0, 0.0)
+    diag = Diagnostics(mode=Mode.NORMAL, reason="not started")
+    detected: set[int] = set()
+    n_objects = 0
+    k = 0
+    while True:
+        t = k * h
+        c, s = math.cos(ego.yaw), math.sin(ego.yaw)
+        x_front = ego.x + geometry.cg_to_front * c
+        pose = EgoPose(x_front, ego.y + geometry.cg_to_front * s, ego.yaw)
+        gaps = [a.near_face_x() - x_front for a in actors]
+        for a, gap in zip(actors, gaps, strict=True):
+            a.update(t, gap)
+        action = driver.step(t, gaps[i_primary] if i_primary is not None else math.inf)
+        done = k >= n_steps or (config.stop_on_collision and monitor.contact is not None)
+        if not done and k % ratio == 0:
+            detections = sensor.measure(t, pose, actors)
+            detected = {d.id for d in detections}
+            n_objects = len(detections)
+            inp = ControllerInput(
+                ego=ego,
+                objects=tuple(to_sensed(d) for d in detections),
+                road=replace(road_info, mu_estimate=road.mu_at(x_front)),
+                driver=DriverInput(action.steer_torque, action.brake_pedal, action.accel_pedal),
+            )
+            cmd, diag = controller.step(inp)
+            if diag.plan is not None and (not plans or plans[-1][1] is not diag.plan):
+                plans.append((t, diag.plan))
+        brake = max(cmd.brake_decel, driver.brake_decel(action))
+        torque = cmd.drive_torque + driver.drive_torque(action)
+        mu_f = road.mu_at(ego.x + geometry.lf * c)
+        mu_r = road.mu_at(ego.x - geometry.lr * c)
+        values = (
+            t,
+            ego.x,
+            ego.y,
+            ego.yaw,
+            ego.vx,
+            ego.vy,
+            ego.yaw_rate,
+            ego.ax,
+            ego.ay,
+            ego.road_wheel_angle,
+            ego.steering_wheel_angle,
+            side_slip,
+            x_front,
+            mu_f,
+            cmd.steering_wheel_angle,
+            cmd.brake_decel,
+            cmd.drive_torque,
+            brake,
+            torque,
+            action.steer_torque,
+            action.brake_pedal,
+            float(MODE_CODES[diag.mode]),
+            diag.a_target,
+            _nan(diag.target_id),
+            _nan(diag.gap),
+            _nan(diag.L_w),
+            _nan(diag.L_b),
+            _nan(diag.L_s),
+            _nan(diag.ttc_inv),
+            diag.lateral_error,
+            diag.heading_error,
+            float(n_objects),
+        )
+        for ch, v in zip(EGO_CHANNELS, values, strict=True):
+            rows[ch.name].append(float(v))
+        for i, (a, gap) in enumerate(zip(actors, gaps, strict=True)):
+            st, name = a.state, a.spec.name
+            rows[f"{name}.x"].append(st.x)
+            rows[f"{name}.y"].append(st.y)
+            rows[f"{name}.heading"].append(st.heading)
+            rows[f"{name}.speed"].append(st.speed)
+            rows[f"{name}.vy"].append(st.vy)
+            rows[f"{name}.gap"].append(gap)
+            rows[f"{name}.revealed"].append(float(a.revealed))
+            rows[f"{name}.detected"].append(float(i + 1 in detected))
+        if done:
+            break
+        e0 = _footprint_sample(t, ego, geometry)
+        out = plant.step(
+            make_inputs(
+                steering_wheel_angle=cmd.steering_wheel_angle,
+                brake_decel=brake,
+                drive_torque=torque,
+                mu=(mu_f, mu_f, mu_r, mu_r),
+            ),
+            h,
+        )
+        k += 1
+        ego = EgoState(
+            t=k * h,
+            x=out.x,
+            y=out.y,
+            yaw=out.yaw,
+            vx=out.vx,
+            vy=out.vy,
+            yaw_rate=out.yaw_rate,
+            ax=out.ax,
+            ay=out.ay,
+            road_wheel_angle=out.road_wheel_angle,
+            steering_wheel_angle=out.steering_wheel_angle,
+        )
+        side_slip = out.side_slip
+        before = [a.state for a in actors]
+        for a in actors:
+            a.advance(h)
+        monitor.check(e0, _footprint_sample(k * h, ego, geometry), before)
+    data = {name: np.asarray(v, dtype=np.float64) for name, v in rows.items()}
+    return Recording(channels, data, tuple(plans), monitor.contact, monitor.min_distance)
+
+
+def _footprint_sample(t: float, ego: EgoState, g: EgoGeometry) -> EgoSample:
+    """The ego's footprint centre and velocity over ground, for the collision monitor."""
+    c, s = math.cos(ego.yaw), math.sin(ego.yaw)
+    off = g.cg_to_front - 0.5 * g.length
+    return EgoSample(
+        t=t,
+        x=ego.x + off * c,
+        y=ego.y + off * s,
+        yaw=ego.yaw,
+        vx=c * ego.vx - s * ego.vy,
+        vy=s * ego.vx + c * ego.vy,
+    )
