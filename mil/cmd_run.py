@@ -1,0 +1,98 @@
+"""`mil run`, `mil scenarios` and `mil reproduce`: single runs, the built-in library, the paper."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from mil.scenario import builtin_names, load_scenario, parse_set
+
+
+def _summary(kpis: dict) -> str:
+    fi = kpis["first_intervention"]
+    first = "none" if fi is None else f"{fi['mode']} at t = {fi['t']:.2f} s"
+    lines = [
+        f"collision:          {kpis['collision']} (impact {kpis['impact_speed']:.2f} m/s)",
+        f"maneuver:           {kpis['maneuver']}",
+        f"first intervention: {first}",
+        f"min distance:       {kpis['min_distance']}",
+        f"final gap:          {kpis['final_gap']}",
+        f"max |ay|:           {kpis['max_abs_ay']:.2f} m/s^2",
+        f"max lateral error:  {kpis['max_lateral_error']:.3f} m",
+        f"max heading error:  {kpis['max_heading_error']:.4f} rad",
+        f"simulated {kpis['sim_time']:.2f} s in {kpis['wall_time']:.2f} s",
+    ]
+    return "\n".join(lines)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from mil.runner import run_scenario
+
+    scenario = load_scenario(args.scenario, parse_set(args.set))
+    out = Path(args.out) if args.out else Path("results") / scenario.name
+    result = run_scenario(scenario, profile=args.profile, out_dir=out, plots=not args.no_plots)
+    if args.json:
+        print(json.dumps(result.kpis))
+    else:
+        print(f"{scenario.name}: {scenario.description}")
+        print(_summary(result.kpis))
+        print(f"files in {out}")
+    return 0
+
+
+def _scenarios(args: argparse.Namespace) -> int:
+    rows = [(n, load_scenario(n).description) for n in builtin_names()]
+    if args.json:
+        print(json.dumps([{"name": n, "description": d} for n, d in rows]))
+    else:
+        width = max(len(n) for n, _ in rows)
+        for n, d in rows:
+            print(f"{n:<{width}}  {d}")
+    return 0
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from mil.reproduce import reproduce
+
+    out = Path(args.out) if args.out else Path("results") / "reproduce"
+    report = reproduce(out, profile=args.profile)
+    if args.json:
+        print(json.dumps(report.rows))
+    else:
+        print(report.markdown_path.read_text(encoding="utf-8"))
+        print(f"report: {report.markdown_path} and {report.html_path}")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("run", help="run one scenario (a built-in name or a TOML file)")
+    p.add_argument(
+        "scenario", metavar="SCENARIO", help="built-in name (see `mil scenarios`) or file"
+    )
+    p.add_argument("--out", metavar="DIR", help="result folder (default results/<name>)")
+    p.add_argument("--json", action="store_true", help="print the KPIs as one JSON object")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="K=V",
+        help="override a scenario value by dotted path, e.g. ego.speed=20 (repeatable)",
+    )
+    p.add_argument(
+        "--profile", default="paper", metavar="NAME", help="controller profile (default paper)"
+    )
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.set_defaults(func=_run)
+
+    p = subparsers.add_parser("scenarios", help="list the built-in scenarios")
+    p.add_argument("--json", action="store_true", help="print a JSON list")
+    p.set_defaults(func=_scenarios)
+
+    p = subparsers.add_parser("reproduce", help="the paper's seven runs and a comparison report")
+    p.add_argument("--out", metavar="DIR", help="report folder (default results/reproduce)")
+    p.add_argument("--json", action="store_true", help="print the comparison rows as JSON")
+    p.add_argument(
+        "--profile", default="paper", metavar="NAME", help="controller profile (default paper)"
+    )
+    p.set_defaults(func=_reproduce)
