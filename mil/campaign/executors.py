@@ -52,7 +52,6 @@ class _SlotPool:
         with self._lock:
             for slot in self._slots:
                 slot.close()
-            self._slots.clear()
 
 
 class LocalExecutor:
