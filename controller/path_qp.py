@@ -1,0 +1,225 @@
+"""The lateral path QP (paper eqs. 10-23) in Apollo's piecewise-jerk style, solved with OSQP.
+
+States per sample k = 0..n-1 are `[y, v_y, a_y, j_y]` (eq. 12); the jerk j_k is constant over
+[t_k, t_k + T], so the dynamics are the exact integration (PAPER_NOTES.md, eq. 17 corrected):
+
+    y_{k+1} = y_k + v_k T + a_k T^2/2 + j_k T^3/6,  v_{k+1} = v_k + a_k T + j_k T^2/2,
+    a_{k+1} = a_k + j_k T.
+
+The cost is the paper's eq. (10) as a time integral, T * sum(p v^2 + q a^2 + r j^2); box
+bounds per state and sample (eq. 11) come from the corridor and the vehicle's limits.
+
+Conditioning: a naive formulation (states in SI) has states of very different size (a jerk of
+tens of m/s^3 beside a position of metres) and OSQP needs thousands of iterations from a cold
+start. The problem is solved in scaled variables z = [y, v tau, a tau^2, j tau^3] / Y, with the
+time unit tau (0.3 s) of an emergency manoeuvre's jerk phases, so that all four are of order
+one, and the objective is normalised by its largest entry. The matrices and the factorisation
+are built once per horizon; each solve only updates the bounds, resets rho (so a result never
+depends on earlier solves) and sets the initial iterate from a seed. Termination is at a
+moderate tolerance followed by solution polishing (an exact solve on the active set); when
+polishing fails, the solve continues from its iterate at a tight tolerance.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+N_STATES = 4  # y, v_y, a_y, j_y
+
+
+@dataclass(frozen=True)
+class QPSolution:
+    """One solve: the status OSQP reported, the states per sample (physical units) and cost."""
+
+    solved: bool
+    status: str
+    states: np.ndarray  # (n, 4): y, v_y, a_y, j_y
+    objective: float  # eq. (10) in physical units
+    iterations: int
+    primal: np.ndarray  # scaled primal iterate, to warm-start a later solve
+    dual: np.ndarray  # scaled dual iterate
+
+
+class LateralPathQP:
+    """One lateral piecewise-jerk problem of fixed horizon: owns P, q, A and the OSQP solver.
+
+    `n` samples at step `dt`; weights `p`, `q`, `r` on v_y^2, a_y^2, j_y^2 (eq. 10);
+    `length_scale` Y and `time_scale` tau set the variable units (see the module docstring).
+    """
+
+    def __init__(
+        self,
+        n: int,
+        dt: float,
+        p: float,
+        q: float,
+        r: float,
+        length_scale: float = 1.0,
+        time_scale: float = 0.3,
+        eps: float = 1e-3,
+        eps_polish_fallback: float = 1e-6,
+        max_iter: int = 4000,
+    ) -> None:
+        if n < 3 or dt <= 0.0:
+            raise ValueError(f"LateralPathQP: need n >= 3 and dt > 0, got n={n}, dt={dt}")
+        if min(p, q, r) < 0.0 or max(p, q, r) <= 0.0:
+            raise ValueError(f"LateralPathQP: weights must be >= 0, not all 0: {p}, {q}, {r}")
+        self.n, self.dt = n, dt
+        self.weights = (p, q, r)
+        # physical state = unit * scaled state
+        self.unit = length_scale / time_scale ** np.arange(N_STATES)
+        diag = 2.0 * dt * np.array([0.0, p, q, r]) * self.unit**2
+        self.cost_scale = float(diag.max())
+        self._p_diag = np.tile(diag / self.cost_scale, n)
+        self._p_diag[-1] = 0.0  # the last jerk acts on no interval
+        self._n_dyn = 3 * (n - 1)
+        self._eps, self._eps_fallback = eps, eps_polish_fallback
+        # exact step of the scaled states over one sample (rows y, v, a; columns y, v, a, j)
+        h = dt / time_scale
+        self._step = np.array(
+            [[1.0, h, h * h / 2.0, h**3 / 6.0], [0.0, 1.0, h, h * h / 2.0], [0.0, 0.0, 1.0, h]]
+        )
+        self._solver = osqp.OSQP()
+        self._settings = dict(
+            eps_abs=eps,
+            eps_rel=eps,
+            eps_prim_inf=1e-7,
+            eps_dual_inf=1e-7,
+            max_iter=max_iter,
+            polishing=True,
+            polish_refine_iter=5,
+            adaptive_rho=True,
+            adaptive_rho_interval=25,  # fixed: a time-based interval is not deterministic
+            rho=1.0,
+            sigma=1e-6,
+            scaling=10,
+            check_termination=5,
+            verbose=False,
+        )
+        lo, hi = np.full((n, N_STATES), -1.0), np.full((n, N_STATES), 1.0)
+        l0, u0 = self.bounds(lo, hi)
+        self._solver.setup(self.P(), self.q(), self.A(), l0, u0, **self._settings)
+
+    @property
+    def size(self) -> int:
+        return N_STATES * self.n
+
+    def P(self) -> sp.csc_matrix:
+        """Cost Hessian in scaled variables (diagonal, eq. 23), upper triangle."""
+        return sp.diags(self._p_diag, format="csc")
+
+    def q(self) -> np.ndarray:
+        """Linear cost term: zero (eq. 23, F = 0)."""
+        return np.zeros(self.size)
+
+    def A(self) -> sp.csc_matrix:
+        """Constraint matrix: exact dynamics rows (eqs. 18-21, = 0), then identity (bounds)."""
+        n, step = self.n, self._step
+        rows, cols, vals = [], [], []
+        for k in range(n - 1):
+            for i in range(3):
+                r = 3 * k + i
+                for j in range(N_STATES):
+                    if step[i, j] != 0.0:
+                        rows.append(r)
+                        cols.append(N_STATES * k + j)
+                        vals.append(step[i, j])
+                rows.append(r)
+                cols.append(N_STATES * (k + 1) + i)
+                vals.append(-1.0)
+        dyn = sp.csc_matrix((vals, (rows, cols)), shape=(self._n_dyn, self.size))
+        return sp.vstack([dyn, sp.identity(self.size, format="csc")], format="csc")
+
+    def bounds(self, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """OSQP's l, u from per-sample physical state bounds, shape (n, 4) each (eq. 16)."""
+        if lower.shape != (self.n, N_STATES) or upper.shape != (self.n, N_STATES):
+            raise ValueError(f"bounds: expected shape {(self.n, N_STATES)}, got {lower.shape}")
+        zeros = np.zeros(self._n_dyn)
+        lo = np.concatenate([zeros, (lower / self.unit).ravel()])
+        hi = np.concatenate([zeros, (upper / self.unit).ravel()])
+        return lo, hi
+
+    def objective(self, states: np.ndarray) -> float:
+        """Eq. (10) as a time integral, in physical units, for states of shape (n, 4)."""
+        p, q, r = self.weights
+        v, a, j = states[:, 1], states[:, 2], states[:-1, 3]
+        return float(self.dt * (p * v @ v + q * a @ a + r * j @ j))
+
+    def solve(
+        self,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        seed: np.ndarray,
+        seed_dual: np.ndarray | None = None,
+    ) -> QPSolution:
+        """Solve with these bounds from this initial iterate (physical (n, 4) seed)."""
+        if np.any(lower > upper):
+            k = int(np.flatnonzero(np.any(lower > upper, axis=1))[0])
+            return self._failure(f"bounds cross at sample {k}")
+        lo, hi = self.bounds(lower, upper)
+        self._solver.update(l=lo, u=hi)
+        self._solver.update_settings(rho=self._settings["rho"])
+        dual = np.zeros(self._n_dyn + self.size) if seed_dual is None else seed_dual
+        self._solver.warm_start(x=(seed / self.unit).ravel(), y=dual)
+        res = self._solver.solve()
+        iterations = int(res.info.iter)
+        solved = res.info.status_val == osqp.SolverStatus.OSQP_SOLVED
+        if solved and res.info.status_polish != 1:
+            # polishing did not find the active set: go on from this iterate, tighter
+            self._solver.update_settings(eps_abs=self._eps_fallback, eps_rel=self._eps_fallback)
+            res = self._solver.solve()
+            self._solver.update_settings(eps_abs=self._eps, eps_rel=self._eps)
+            iterations += int(res.info.iter)
+            solved = res.info.status_val == osqp.SolverStatus.OSQP_SOLVED
+        status = str(res.info.status)
+        if not solved:
+            return self._failure(status, iterations)
+        states = res.x.reshape(self.n, N_STATES) * self.unit
+        return QPSolution(
+            solved=True,
+            status=status,
+            states=states,
+            objective=self.objective(states),
+            iterations=iterations,
+            primal=np.array(res.x),
+            dual=np.array(res.y),
+        )
+
+    def _failure(self, status: str, iterations: int = 0) -> QPSolution:
+        empty = np.zeros(0)
+        return QPSolution(False, status, np.zeros((0, N_STATES)), np.inf, iterations, empty, empty)
+
+
+def lane_change_profile(
+    t: np.ndarray, t_start: float, duration: float, y_from: float, y_to: float
+) -> np.ndarray:
+    """A jerk-limited move from y_from to y_to: four equal constant-jerk phases (+J, -J, -J, +J).
+
+    Lateral acceleration rises and falls linearly (peak 8*dy/D^2), the speed peaks at 2*dy/D,
+    J = 32*dy/D^3; before t_start the state rests at y_from, after t_start + D at y_to.
+    Returns (len(t), 4) states [y, v, a, j], used to seed the QP.
+    """
+    dy = y_to - y_from
+    tau = duration / 4.0
+    jerk = 32.0 * dy / duration**3
+    s = np.clip(t - t_start, 0.0, duration)
+    out = np.zeros((len(t), N_STATES))
+    out[:, 0] = y_from
+    # Sum each phase's increment: u is the time spent in phase i (0 before it, tau after it).
+    v0 = a0 = 0.0
+    for i, sign in enumerate((1.0, -1.0, -1.0, 1.0)):
+        j = sign * jerk
+        u = np.clip(s - i * tau, 0.0, tau)
+        out[:, 0] += v0 * u + 0.5 * a0 * u * u + j * u**3 / 6.0
+        out[:, 1] += a0 * u + 0.5 * j * u * u
+        out[:, 2] += j * u
+        out[:, 3] += np.where(
+            (s >= i * tau) & (s < (i + 1) * tau) & (t - t_start < duration), j, 0.0
+        )
+        v0 += a0 * tau + 0.5 * j * tau * tau
+        a0 += j * tau
+    return out

@@ -1,0 +1,484 @@
+"""The evasive path planner (paper section 3): hazard windows -> drivable area -> lateral QP.
+
+`EvasionPlannerQP.plan` plans from scratch: for each side (left, right) it tries a lane change
+into the neighbouring lane (if the road has one) and an evasion within the ego's lane that
+returns to its centre, builds each drivable area (`controller.corridor`), drops those that are
+closed, solves the rest (`controller.path_qp`) and keeps the cheapest feasible path. A closed
+area or an infeasible QP is "no path", with the reason; the decision layer then brakes.
+
+`EvasionPlannerQP.replan` re-solves the chosen evasion at a fixed rate (`replan_period`) from
+the previous plan's state at the current time (continuity: no jump in y, v_y, a_y), or from the
+measured state when the ego has drifted more than `replan_reset` from it, warm-started from
+the previous solution.
+
+The QP plans the reference point A (rear-axle midpoint, paper Fig. 8) at the ego's current
+speed along the road, as a kinematic vehicle whose yaw is the direction of A's velocity. The
+Plan handed to tracking describes the centre of gravity (A + lr along the heading): its x, y,
+v_y, a_y, the heading (yaw), curvature (yaw rate / speed), and the corridor bounds as they
+apply to the CG along this path.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from controller.corridor import Corridor, build_corridor, road_edges
+from controller.hazard import EgoFootprint, HazardWindow, ObstacleMotion, hazard_window
+from controller.path_qp import N_STATES, LateralPathQP, QPSolution, lane_change_profile
+from controller.types import EgoState, Plan, PlanResult, RoadInfo, Target
+from controller.vehicle import VehicleConfig
+
+G = 9.81
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """The planner's parameters (SI). Flat fields so a TOML table can build it."""
+
+    dt: float = 0.1  # QP sample step, s
+    horizon: float = 5.0  # planning horizon, s (paper: 90-120 m of road)
+    weight_vy: float = 1.0  # p in eq. (10), on v_y^2
+    weight_ay: float = 1.0  # q, on a_y^2
+    weight_jerk: float = 0.1  # r, on j_y^2
+    vy_max: float = 3.0  # lateral speed limit, m/s (eq. 9's v_ymax)
+    heading_max: float = 0.2  # path heading limit, rad (caps v_y at low speed)
+    ay_share: float = 0.8  # share of mu*g the lateral acceleration may use
+    jerk_max: float = 10.0  # lateral jerk limit, m/s^3
+    end_tolerance: float = 0.1  # Delta y, eq. (7), m
+    end_vy_tolerance: float = 0.05  # |v_y| at the horizon end, m/s
+    end_ay_tolerance: float = 0.1  # |a_y| at the horizon end, m/s^2
+    extra_margin: float = 0.05  # lateral clearance beyond eqs. (8-9), m
+    edge_margin: float = 0.0  # clearance of the ego's side from the road or lane edge, m
+    occupancy: float = 0.25  # a road user reaching this far into a lane occupies it, m
+    lane_change: bool = True  # consider evasions into the neighbouring lane
+    in_lane: bool = True  # consider evasions within the ego lane (returning to its centre)
+    min_speed: float = 3.0  # below this the planner does not steer, m/s
+    replan_period: float = 0.1  # s
+    replan_reset: float = 0.5  # start a replan from the measured state beyond this offset, m
+    qp_eps: float = 1e-6  # OSQP absolute and relative tolerance
+    qp_max_iter: int = 4000
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f"PlannerConfig.{f.name} must be finite, got {value}")
+        positive = ("dt", "horizon", "vy_max", "heading_max", "jerk_max", "replan_period")
+        for name in positive:
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f"PlannerConfig.{name} must be > 0, got {getattr(self, name)}")
+        if not 0.0 < self.ay_share <= 1.0:
+            raise ValueError(f"PlannerConfig.ay_share must be in (0, 1], got {self.ay_share}")
+        if self.horizon < 3 * self.dt:
+            raise ValueError(f"PlannerConfig.horizon {self.horizon} must span >= 3 steps of dt")
+        if not self.heading_max < 0.5 * math.pi:
+            raise ValueError(f"PlannerConfig.heading_max must be < pi/2, got {self.heading_max}")
+        for name in (
+            "end_tolerance",
+            "end_vy_tolerance",
+            "end_ay_tolerance",
+            "extra_margin",
+            "edge_margin",
+            "min_speed",
+            "replan_reset",
+            "weight_vy",
+            "weight_ay",
+            "weight_jerk",
+        ):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f"PlannerConfig.{name} must be >= 0, got {getattr(self, name)}")
+        if self.qp_eps <= 0.0 or self.qp_max_iter < 1:
+            raise ValueError("PlannerConfig.qp_eps must be > 0 and qp_max_iter >= 1")
+        if not (self.lane_change or self.in_lane):
+            raise ValueError("PlannerConfig: at least one of lane_change, in_lane must be true")
+
+    @property
+    def samples(self) -> int:
+        return int(round(self.horizon / self.dt)) + 1
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One evasion tried: its drivable area and, if solved, the QP's answer."""
+
+    side: int
+    kind: str  # "lane_change" | "in_lane"
+    corridor: Corridor
+    solution: QPSolution | None
+    reason: str
+
+
+@dataclass(frozen=True)
+class _Start:
+    """Where a plan starts: reference point A's state and the along-road speed."""
+
+    t: float
+    x: float
+    y: float
+    vy: float
+    ay: float
+    speed: float
+
+
+@dataclass(frozen=True)
+class _Memory:
+    """What the planner keeps of the plan it returned last, to replan continuously."""
+
+    plan: Plan
+    start: _Start
+    side: int
+    kind: str
+    y_end: float
+    origin: float
+    states: np.ndarray
+    primal: np.ndarray
+    dual: np.ndarray
+
+
+class EvasionPlannerQP:
+    """The paper's multi-constraint evasive path planner on OSQP (implements EvasionPlanner)."""
+
+    def __init__(self, config: PlannerConfig, vehicle: VehicleConfig) -> None:
+        self.config = config
+        self.vehicle = vehicle
+        self.footprint = EgoFootprint.from_vehicle(vehicle)
+        self.t_rel = np.arange(config.samples) * config.dt
+        self.qp = LateralPathQP(
+            config.samples,
+            config.dt,
+            config.weight_vy,
+            config.weight_ay,
+            config.weight_jerk,
+            eps=config.qp_eps,
+            max_iter=config.qp_max_iter,
+        )
+        self._memory: _Memory | None = None
+        self.candidates: tuple[Candidate, ...] = ()  # the last call's evasions, for plots/tests
+
+    # ---- public API -------------------------------------------------------------------------
+
+    def plan(self, ego: EgoState, targets: tuple[Target, ...], road: RoadInfo) -> PlanResult:
+        """Plan an evasion from scratch (cold start, seeded with a jerk-limited profile)."""
+        start = self._start_from(ego)
+        problem = self._check(start, road)
+        if problem:
+            return PlanResult(False, problem)
+        windows = self._windows(start, targets)
+        centre = self._lane_centre(start.y, road)
+        right, left = road_edges(road)
+        tried: list[Candidate] = []
+        for side in (1, -1):
+            lane = centre + side * road.lane_width
+            if self.config.lane_change and right < lane < left:
+                tried.append(
+                    self._candidate(start, road, windows, side, "lane_change", lane, start.y)
+                )
+            if self.config.in_lane:
+                tried.append(
+                    self._candidate(start, road, windows, side, "in_lane", centre, start.y)
+                )
+        self.candidates = tuple(tried)
+        good = [c for c in tried if c.solution is not None]
+        if not good:
+            reasons = "; ".join(f"{_side_name(c.side)} {c.kind}: {c.reason}" for c in tried)
+            self._memory = None
+            return PlanResult(False, f"no feasible evasion: {reasons}")
+        best = min(good, key=lambda c: c.solution.objective)  # first of equals: left first
+        return self._result(start, best, best.corridor.y_end, start.y)
+
+    def replan(
+        self, ego: EgoState, targets: tuple[Target, ...], road: RoadInfo, previous: Plan
+    ) -> PlanResult:
+        """Re-solve the previous plan's evasion from the current time, at `replan_period`.
+
+        Before the period has passed since `previous` started, `previous` is returned as is.
+        """
+        cfg = self.config
+        if ego.t < previous.t[0] + cfg.replan_period - 1e-9:
+            return PlanResult(True, "previous plan held until the next replan", previous)
+        measured = self._start_from(ego)
+        problem = self._check(measured, road)
+        if problem:
+            return PlanResult(False, problem)
+        mem = self._memory if self._memory is not None and self._memory.plan is previous else None
+        if mem is None:
+            side, kind, y_end, origin = self._evasion_of(previous, road)
+            start, seed, seed_dual = measured, None, None
+        else:
+            side, kind, y_end, origin = mem.side, mem.kind, mem.y_end, mem.origin
+            start, seed, seed_dual = self._continue_from(mem, measured)
+        windows = self._windows(start, targets)
+        cand = self._candidate(start, road, windows, side, kind, y_end, origin, seed, seed_dual)
+        self.candidates = (cand,)
+        if cand.solution is None:
+            self._memory = None
+            return PlanResult(False, f"replan {_side_name(side)} {kind}: {cand.reason}")
+        return self._result(start, cand, y_end, origin)
+
+    def ax_limit(self, plan: Plan, mu: float, t: float | None = None) -> float:
+        """Longitudinal acceleration the plan leaves in the friction circle, m/s^2.
+
+        sqrt((mu g)^2 - a_y^2) with a_y the plan's lateral acceleration at time t (interpolated),
+        or its largest magnitude over the plan when t is None.
+        """
+        if not (math.isfinite(mu) and mu > 0.0):
+            raise ValueError(f"ax_limit: mu must be finite and > 0, got {mu}")
+        ay = np.abs(np.asarray(plan.ay, dtype=float))
+        a_lat = float(ay.max()) if t is None else float(np.interp(t, plan.t, ay))
+        return math.sqrt(max((mu * G) ** 2 - a_lat**2, 0.0))
+
+    # ---- building blocks --------------------------------------------------------------------
+
+    def _start_from(self, ego: EgoState) -> _Start:
+        """Reference point A's state from the measured CG state (rigid body, small angles)."""
+        lr = self.vehicle.lr
+        c, s = math.cos(ego.yaw), math.sin(ego.yaw)
+        v_lat_body = ego.vy - lr * ego.yaw_rate  # A's body-lateral speed
+        return _Start(
+            t=ego.t,
+            x=ego.x - lr * c,
+            y=ego.y - lr * s,
+            vy=ego.vx * s + v_lat_body * c,
+            ay=ego.ax * s + ego.ay * c,
+            speed=ego.vx * c - v_lat_body * s,
+        )
+
+    def _check(self, start: _Start, road: RoadInfo) -> str:
+        road_edges(road)
+        if not (math.isfinite(road.mu_estimate) and road.mu_estimate > 0.0):
+            raise ValueError(f"RoadInfo.mu_estimate must be finite and > 0, got {road.mu_estimate}")
+        values = (start.t, start.x, start.y, start.vy, start.ay, start.speed)
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"EgoState must be finite, got A state {start}")
+        if start.speed < self.config.min_speed:
+            return f"ego speed {start.speed:.2f} m/s below min_speed {self.config.min_speed} m/s"
+        return ""
+
+    def _vy_limit(self, speed: float) -> float:
+        return min(self.config.vy_max, speed * math.tan(self.config.heading_max))
+
+    def _heading_max(self, speed: float) -> float:
+        return math.atan2(self._vy_limit(speed), speed)
+
+    def _lane_centre(self, y: float, road: RoadInfo) -> float:
+        index = min(max(round(y / road.lane_width), -road.lanes_right), road.lanes_left)
+        return index * road.lane_width
+
+    def _windows(self, start: _Start, targets: tuple[Target, ...]) -> tuple[HazardWindow, ...]:
+        th = self._heading_max(start.speed)
+        found = []
+        for target in targets:
+            w = hazard_window(
+                target.track_id,
+                ObstacleMotion.from_target(target),
+                start.x,
+                start.speed,
+                self.footprint,
+                th,
+                self.config.horizon,
+            )
+            if w is not None:
+                found.append(w)
+        return tuple(found)
+
+    def _evasion_of(self, plan: Plan, road: RoadInfo) -> tuple[int, str, float, float]:
+        """Side, kind, end lane and origin of a plan this planner did not keep (reconstructed)."""
+        lr = self.vehicle.lr
+        y_end = self._lane_centre(float(plan.y[-1]), road)
+        origin = float(plan.y[0] - lr * math.sin(plan.heading[0]))
+        kind = "in_lane" if abs(y_end - self._lane_centre(origin, road)) < 1e-9 else "lane_change"
+        side = plan.side if plan.side in (1, -1) else (1 if y_end >= origin else -1)
+        return side, kind, y_end, origin
+
+    def _continue_from(
+        self, mem: _Memory, measured: _Start
+    ) -> tuple[_Start, np.ndarray, np.ndarray | None]:
+        """The previous plan's state now (if the ego is near it) and the shifted solution."""
+        cfg = self.config
+        elapsed = measured.t - mem.start.t
+        k = min(int(math.floor(elapsed / cfg.dt + 1e-9)), cfg.samples - 1)
+        tau = elapsed - k * cfg.dt
+        y, vy, ay, j = mem.states[k]
+        planned = (
+            y + vy * tau + 0.5 * ay * tau**2 + j * tau**3 / 6.0,
+            vy + ay * tau + 0.5 * j * tau**2,
+            ay + j * tau,
+        )
+        if abs(planned[0] - measured.y) <= cfg.replan_reset:
+            start = _Start(measured.t, measured.x, *planned, measured.speed)
+        else:
+            start = measured
+        t_old = mem.start.t + self.t_rel
+        t_new = measured.t + self.t_rel
+        seed = np.column_stack([np.interp(t_new, t_old, mem.states[:, i]) for i in range(4)])
+        dual = None
+        if abs(tau) < 1e-9 and k > 0:
+            dual = _shift_dual(mem.dual, k, cfg.samples)
+        return start, seed, dual
+
+    def _candidate(
+        self,
+        start: _Start,
+        road: RoadInfo,
+        windows: tuple[HazardWindow, ...],
+        side: int,
+        kind: str,
+        y_end: float,
+        origin: float,
+        seed: np.ndarray | None = None,
+        seed_dual: np.ndarray | None = None,
+    ) -> Candidate:
+        cfg = self.config
+        half_lane = 0.5 * road.lane_width
+        if kind == "lane_change":
+            right, left = road_edges(road)
+            target_lane: tuple[float, float] | None = (y_end - half_lane, y_end + half_lane)
+        else:
+            right, left = y_end - half_lane, y_end + half_lane
+            target_lane = None
+        corridor = build_corridor(
+            self.t_rel,
+            side,
+            origin,
+            y_end,
+            (right + cfg.edge_margin, left - cfg.edge_margin),
+            windows,
+            self.footprint,
+            self._heading_max(start.speed),
+            cfg.end_tolerance,
+            cfg.extra_margin,
+            target_lane,
+            cfg.occupancy,
+        )
+        if corridor.blocked:
+            return Candidate(side, kind, corridor, None, corridor.blocked)
+        lower, upper = self._bounds(start, corridor, road.mu_estimate)
+        if seed is None:
+            seed = self._seed(start, corridor)
+        sol = self.qp.solve(lower, upper, seed, seed_dual)
+        if not sol.solved:
+            return Candidate(side, kind, corridor, None, f"QP {sol.status} ({sol.iterations} it)")
+        return Candidate(side, kind, corridor, sol, "")
+
+    def _bounds(
+        self, start: _Start, corridor: Corridor, mu: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per-sample state bounds: corridor, vehicle limits, end state, the initial state."""
+        cfg = self.config
+        n = cfg.samples
+        v_lim = self._vy_limit(start.speed)
+        a_lim = cfg.ay_share * mu * G
+        lower = np.empty((n, N_STATES))
+        upper = np.empty((n, N_STATES))
+        lower[:, 0], upper[:, 0] = corridor.y_min, corridor.y_max
+        lower[:, 1], upper[:, 1] = -v_lim, v_lim
+        if corridor.side > 0:
+            lower[corridor.hold, 1] = 0.0
+        else:
+            upper[corridor.hold, 1] = 0.0
+        lower[:, 2], upper[:, 2] = -a_lim, a_lim
+        lower[:, 3], upper[:, 3] = -cfg.jerk_max, cfg.jerk_max
+        lower[-1, 1:3] = -cfg.end_vy_tolerance, -cfg.end_ay_tolerance
+        upper[-1, 1:3] = cfg.end_vy_tolerance, cfg.end_ay_tolerance
+        lower[-1, 3] = upper[-1, 3] = 0.0
+        state0 = (start.y, min(max(start.vy, -v_lim), v_lim), min(max(start.ay, -a_lim), a_lim))
+        lower[0, :3] = upper[0, :3] = state0
+        return lower, upper
+
+    def _seed(self, start: _Start, corridor: Corridor) -> np.ndarray:
+        """A jerk-limited move to where the corridor needs the ego, held, then to the end lane.
+
+        The move is the smoothest of a few durations that stays inside the corridor up to the
+        last hazard window; an evasion within the lane returns to its centre after it.
+        """
+        cfg = self.config
+        t, s = self.t_rel, corridor.side
+        need = corridor.y_min[:-1] if s > 0 else corridor.y_max[:-1]
+        active = corridor.hold[:-1] | (s * (need - start.y) > cfg.end_tolerance)
+        k_last = int(np.flatnonzero(active)[-1]) if active.any() else 0
+        extreme = float(need[active].max() if s > 0 else need[active].min()) if k_last else start.y
+        target = corridor.y_end if s * (corridor.y_end - extreme) >= 0.0 else extreme
+        best = None
+        for duration in np.linspace(cfg.horizon - cfg.dt, 4.0 * cfg.dt, 12):
+            prof = lane_change_profile(t, 0.0, float(duration), start.y, target)
+            ok = np.all(prof[: k_last + 1, 0] >= corridor.y_min[: k_last + 1] - 1e-6) and np.all(
+                prof[: k_last + 1, 0] <= corridor.y_max[: k_last + 1] + 1e-6
+            )
+            best = prof
+            if ok:
+                break
+        assert best is not None
+        if target != corridor.y_end:
+            t_back = t[k_last]
+            back = lane_change_profile(
+                t, t_back, cfg.horizon - t_back, 0.0, corridor.y_end - target
+            )
+            best = best + back
+        return best
+
+    def _result(self, start: _Start, cand: Candidate, y_end: float, origin: float) -> PlanResult:
+        assert cand.solution is not None
+        plan = self._to_plan(start, cand)
+        self._memory = _Memory(
+            plan=plan,
+            start=start,
+            side=cand.side,
+            kind=cand.kind,
+            y_end=y_end,
+            origin=origin,
+            states=cand.solution.states,
+            primal=cand.solution.primal,
+            dual=cand.solution.dual,
+        )
+        return PlanResult(
+            True,
+            f"{_side_name(cand.side)} {cand.kind} to y={y_end:.2f} m, "
+            f"cost {cand.solution.objective:.4g}",
+            plan,
+        )
+
+    def _to_plan(self, start: _Start, cand: Candidate) -> Plan:
+        """The reference point's QP states as the CG path tracking follows (kinematic vehicle)."""
+        assert cand.solution is not None
+        lr, v = self.vehicle.lr, start.speed
+        y, vy, ay, j = cand.solution.states.T
+        x = start.x + v * self.t_rel
+        heading = np.arctan2(vy, v)
+        den = v * v + vy * vy
+        rate = v * ay / den
+        rate_dot = v * j / den - 2.0 * v * ay * ay * vy / den**2
+        c, s = np.cos(heading), np.sin(heading)
+        shift = lr * s
+        corridor = cand.corridor
+        return Plan(
+            t=start.t + self.t_rel,
+            x=x + lr * c,
+            y=y + shift,
+            vy=vy + lr * c * rate,
+            ay=ay + lr * (c * rate_dot - s * rate * rate),
+            heading=heading,
+            curvature=rate / np.sqrt(den),
+            side=cand.side,
+            corridor_min=corridor.y_min + shift,
+            corridor_max=corridor.y_max + shift,
+            hazard_windows=tuple(
+                (start.t + w.t_enter, start.t + min(w.t_exit, self.config.horizon), w.track_id)
+                for w in corridor.windows
+            ),
+        )
+
+
+def _shift_dual(dual: np.ndarray, k: int, n: int) -> np.ndarray:
+    """The dual iterate moved k samples earlier (rows of the dynamics, then of the bounds)."""
+    n_dyn = 3 * (n - 1)
+    dyn, box = dual[:n_dyn].reshape(n - 1, 3), dual[n_dyn:].reshape(n, N_STATES)
+    dyn = np.vstack([dyn[k:], np.zeros((k, 3))])
+    box = np.vstack([box[k:], np.zeros((k, N_STATES))])
+    return np.concatenate([dyn.ravel(), box.ravel()])
+
+
+def _side_name(side: int) -> str:
+    return "left" if side > 0 else "right"
