@@ -24,6 +24,7 @@ from mil.loop import Channel
 from mil.scenario import Scenario, scenario_to_toml
 
 VOLATILE_KPIS = ("wall_time",)
+MASTER = "time"  # asammdf's name for the master (time) channel it writes
 
 
 def _fmt(v: float) -> str:
@@ -85,6 +86,8 @@ def read_mf4(path: Path) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
     try:
         for name in mdf.channels_db:
+            if name == MASTER:
+                continue
             sig = mdf.get(name)
             out[name] = np.asarray(sig.samples, dtype=np.float64)
             out.setdefault("t", np.asarray(sig.timestamps, dtype=np.float64))
