@@ -147,11 +147,14 @@ class LateralMpc:
         speeds = config.speed_min + config.speed_band * np.arange(n_bands)
         self._bands = [self._band_model(float(v)) for v in speeds]
         self._triu = _upper_triangle_csc(self._n)
-        self._setup()
         self.reset()
 
     def reset(self) -> None:
-        """Forgets the previous command, warm start and plan (a new manoeuvre)."""
+        """Forgets the previous command, the solver's state and the plan (a new manoeuvre).
+
+        The one OSQP setup happens here (construction calls it), never in `step`.
+        """
+        self._setup()
         self._u_prev = 0.0
         self._frame: PathFrame | None = None
         self._plan: Plan | None = None
@@ -170,33 +173,37 @@ class LateralMpc:
         gain, terminal, _ = control.dlqr(ad, bd[:, None], self._q, np.array([[cfg.r_steer]]))
         x_ss, u_ss = _steady_state(sys_c)
 
-        powers = [np.eye(NX)]
-        for _ in range(n):
-            powers.append(ad @ powers[-1])
-        phi = np.vstack(powers[1:])  # (N*5, 5): x_k for k = 1..N
-        gamma = np.zeros((NX * n, n))
-        psi = np.zeros((NX * n, n))
-        for k in range(1, n + 1):
-            for j in range(k):
-                gamma[NX * (k - 1) : NX * k, j] = powers[k - 1 - j] @ bd
-                psi[NX * (k - 1) : NX * k, j] = powers[k - 1 - j] @ ed
-        qbar = np.zeros((NX * n, NX * n))
-        for k in range(n):
-            qbar[NX * k : NX * (k + 1), NX * k : NX * (k + 1)] = self._q
-        qbar[NX * (n - 1) :, NX * (n - 1) :] = terminal
+        # impulse responses A^k B and A^k E, k = 0..N-1, and the free responses A^k, k = 1..N
+        pulse_u = np.empty((n, NX))
+        pulse_d = np.empty((n, NX))
+        phi = np.empty((n, NX, NX))
+        pulse_u[0], pulse_d[0], power = bd, ed, ad
+        for k in range(1, n):
+            pulse_u[k] = ad @ pulse_u[k - 1]
+            pulse_d[k] = ad @ pulse_d[k - 1]
+            phi[k - 1] = power
+            power = ad @ power
+        phi[n - 1] = power
+        # Gamma[k, :, j] = A^(k-j) B for j <= k (row block k predicts x_{k+1}); Psi likewise
+        lag = np.arange(n)[:, None] - np.arange(n)[None, :]
+        causal = (lag >= 0)[:, :, None]
+        gamma = np.where(causal, pulse_u[np.clip(lag, 0, None)], 0.0).transpose(0, 2, 1)
+        psi = np.where(causal, pulse_d[np.clip(lag, 0, None)], 0.0).transpose(0, 2, 1)
+        weights = np.broadcast_to(self._q, (n, NX, NX)).copy()
+        weights[-1] = terminal
+        gq = np.einsum("kij,kil->jkl", gamma, weights)  # (Gamma^T Qbar) as (j, k, l)
         diff = np.eye(n) - np.eye(n, k=-1)
-        gq = gamma.T @ qbar
-        hessian = 2.0 * (gq @ gamma + cfg.r_steer * np.eye(n) + cfg.r_steer_step * diff.T @ diff)
-        x_ref = np.zeros((NX * n, n + 1))  # X_ref = x_ref @ d, stages 1..N use d_1..d_N
-        for k in range(1, n + 1):
-            x_ref[NX * (k - 1) : NX * k, k] = x_ss
-        psi_full = np.hstack([psi, np.zeros((NX * n, 1))])
-        u_ref = np.hstack([np.eye(n), np.zeros((n, 1))]) * u_ss
-        gd = 2.0 * (gq @ (psi_full - x_ref)) - 2.0 * cfg.r_steer * u_ref
+        hessian = np.einsum("jkl,kli->ji", gq, gamma)
+        hessian = 2.0 * (hessian + cfg.r_steer * np.eye(n) + cfg.r_steer_step * diff.T @ diff)
+        # the stage references X_ref[k] = x_ss d_{k+1}, u_ref[k] = u_ss d_k over d_0..d_N
+        gd = np.zeros((n, n + 1))
+        gd[:, :n] = 2.0 * np.einsum("jkl,kli->ji", gq, psi) - 2.0 * cfg.r_steer * u_ss * np.eye(n)
+        gd[:, 1:] -= 2.0 * np.einsum("jkl,l->jk", gq, x_ss)
+        gx = 2.0 * np.einsum("jkl,kli->ji", gq, phi)
         return _BandModel(
             speed=speed,
             hessian=0.5 * (hessian + hessian.T),
-            gx=2.0 * gq @ phi,
+            gx=gx,
             gd=gd,
             gain=np.asarray(gain)[0],
             x_ss=x_ss,
@@ -276,7 +283,7 @@ class LateralMpc:
         self._solver.update(q=q, l=self._l, u=self._u)
         if self._warm is not None:
             self._solver.warm_start(x=self._warm)
-        result = self._solver.solve()
+        result = self._solver.solve(raise_error=False)
         status = result.info.status
         self.last_status = status
         if status in ("solved", "solved inaccurate"):
