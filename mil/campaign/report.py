@@ -1,0 +1,286 @@
+"""The campaign report: one self-contained HTML page.
+
+Summary; outcome maps over two parameters (one panel per friction value) with the physical
+limits of `mil.campaign.limits` drawn over them when the axes are ego speed and a gap; the KPI
+distributions; the envelope table of an envelope campaign; and the failing runs with their
+parameters and the command that re-runs one with plots. What each map shows is also embedded as
+JSON (`<script id="outcome-maps">`) so that a reader, or a test, can check it against the data.
+"""
+
+from __future__ import annotations
+
+import html
+import io
+import json
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from mil.campaign import envelope
+from mil.campaign.outcome import is_number
+from mil.campaign.spec import Campaign
+from mil.campaign.store import RunRow, Store
+from mil.errors import UserError
+
+FRICTION = "road.friction"
+COLORS = {"pass": "#2a9d52", "fail": "#d1342f", "error": "#8a8a8a"}
+CURVE_POINTS = 60
+
+
+@dataclass(frozen=True)
+class MapPanel:
+    x: str
+    y: str
+    mu: float
+    points: list[dict[str, Any]]
+    curves: dict[str, list[list[float]]]
+
+
+def _svg(fig: Figure) -> str:
+    buf = io.StringIO()
+    fig.savefig(buf, format="svg", metadata={"Date": None})
+    text = buf.getvalue()
+    return text[text.index("<svg") :]
+
+
+def _varied(rows: list[RunRow]) -> list[str]:
+    """Numeric parameters with more than one value, the most varied first."""
+    values: dict[str, set] = {}
+    for row in rows:
+        for path, value in row.params.items():
+            if is_number(value):
+                values.setdefault(path, set()).add(value)
+    varied = [p for p, v in values.items() if len(v) > 1 and p != FRICTION]
+    return sorted(varied, key=lambda p: -len(values[p]))
+
+
+def _axes(campaign: Campaign, rows: list[RunRow], x: str | None, y: str | None) -> tuple[str, str]:
+    if campaign.envelope is not None:
+        x, y = x or campaign.envelope.speed_path, y or campaign.envelope.gap_path
+    x, y = x or campaign.report_x, y or campaign.report_y
+    varied = _varied(rows)
+    x = x or next((p for p in varied if p != y), None)
+    y = y or next((p for p in varied if p != x), None)
+    if x is None or y is None:
+        raise UserError("campaign report: fewer than two varied parameters; give --x and --y")
+    known = {p for r in rows for p in r.params}
+    for flag, path in (("--x", x), ("--y", y)):
+        if path not in known:
+            raise UserError(f"campaign report {flag}: no run has parameter {path!r}")
+    return x, y
+
+
+def _base_friction(scenario: str) -> float:
+    """The friction of a run's base scenario (1.0 when it cannot be read, e.g. a custom runner)."""
+    try:
+        from mil.scenario import load_scenario
+
+        return float(load_scenario(scenario).road.friction)
+    except (UserError, ImportError, OSError, AttributeError):
+        return 1.0
+
+
+def _limit_axes(x: str, y: str) -> str | None:
+    """'xy' when x is the ego speed and y a gap, 'yx' the other way round, None otherwise."""
+    is_speed = lambda p: p == "ego.speed"  # noqa: E731
+    is_gap = lambda p: p.split(".")[-1] == "gap"  # noqa: E731
+    if is_speed(x) and is_gap(y):
+        return "xy"
+    if is_speed(y) and is_gap(x):
+        return "yx"
+    return None
+
+
+def outcome_maps(campaign: Campaign, rows: list[RunRow], x: str, y: str) -> list[MapPanel]:
+    """One panel per friction value: the runs' (x, y, verdict) and the limit curves."""
+    frictions: dict[str, float] = {}
+    by_mu: dict[float, list[dict[str, Any]]] = {}
+    for row in rows:
+        if not (is_number(row.params.get(x)) and is_number(row.params.get(y))):
+            continue
+        if FRICTION in row.params:
+            mu = float(row.params[FRICTION])
+        else:
+            mu = frictions.setdefault(row.scenario, _base_friction(row.scenario))
+        by_mu.setdefault(mu, []).append(
+            {"run_id": row.run_id, "x": row.params[x], "y": row.params[y], "verdict": row.verdict}
+        )
+    orientation = _limit_axes(x, y)
+    panels = []
+    for mu in sorted(by_mu, reverse=True):
+        points = by_mu[mu]
+        curves: dict[str, list[list[float]]] = {}
+        if orientation is not None:
+            speeds = [p["x" if orientation == "xy" else "y"] for p in points]
+            grid = np.linspace(0.0, max(speeds) * 1.05, CURVE_POINTS)
+            for name, fn in (
+                ("brake", campaign.limits.brake_gap),
+                ("steer", campaign.limits.steer_gap),
+            ):
+                pairs = [[float(v), fn(float(v), mu)] for v in grid]
+                curves[name] = pairs if orientation == "xy" else [[g, v] for v, g in pairs]
+        panels.append(MapPanel(x, y, mu, points, curves))
+    return panels
+
+
+def _map_figure(panel: MapPanel, envelope_points: list[tuple[float, float]]) -> str:
+    fig = Figure(figsize=(6.4, 4.4), layout="constrained")
+    ax = fig.add_subplot()
+    for verdict, color in COLORS.items():
+        pts = [p for p in panel.points if p["verdict"] == verdict]
+        if pts:
+            sc = ax.scatter(
+                [p["x"] for p in pts],
+                [p["y"] for p in pts],
+                s=22,
+                c=color,
+                label=f"{verdict} ({len(pts)})",
+                edgecolors="none",
+            )
+            sc.set_gid(f"points-{verdict}")
+    styles = {
+        "brake": ("#1f4e9c", "last point to brake"),
+        "steer": ("#b5651d", "last point to steer"),
+    }
+    for name, pairs in panel.curves.items():
+        color, label = styles[name]
+        (line,) = ax.plot(
+            [p[0] for p in pairs], [p[1] for p in pairs], color=color, lw=1.6, label=label
+        )
+        line.set_gid(f"limit-{name}")
+    if envelope_points:
+        ax.plot(
+            *zip(*envelope_points, strict=True), "k^-", ms=5, lw=1, label="smallest gap avoided"
+        )
+    if panel.curves:
+        top = max(p["y"] for p in panel.points) * 1.15
+        ax.set_ylim(0.0, top) if _limit_axes(panel.x, panel.y) == "xy" else ax.set_xlim(0.0, top)
+    ax.set_xlabel(panel.x)
+    ax.set_ylabel(panel.y)
+    ax.set_title(f"mu = {panel.mu:g}")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    return _svg(fig)
+
+
+def _distribution(name: str, rows: list[RunRow]) -> str | None:
+    values = [(r.kpis or {}).get(name) for r in rows if r.kpis and name in r.kpis]
+    if not values:
+        return None
+    fig = Figure(figsize=(3.6, 2.6), layout="constrained")
+    ax = fig.add_subplot()
+    if all(is_number(v) for v in values):
+        ax.hist([float(v) for v in values], bins=min(30, max(5, len(values) // 4)), color="#4c72b0")
+    elif all(isinstance(v, bool | str) or v is None for v in values):
+        counts = Counter(str(v).lower() if isinstance(v, bool) or v is None else v for v in values)
+        ax.bar(list(counts), list(counts.values()), color="#4c72b0")
+    else:
+        return None
+    ax.set_title(name, fontsize=10)
+    ax.set_ylabel("runs", fontsize=8)
+    ax.tick_params(labelsize=7)
+    return _svg(fig)
+
+
+def _esc(value: Any) -> str:
+    return html.escape(str(value))
+
+
+def _summary(campaign: Campaign, rows: list[RunRow], db: Path) -> str:
+    counts = Counter(r.verdict for r in rows)
+    total = None if campaign.envelope is not None else len(campaign.cases())
+    items = [
+        ("campaign", campaign.campaign_id),
+        ("description", campaign.description),
+        ("file", campaign.file),
+        ("database", db),
+        ("profile", campaign.profile),
+        ("runs", f"{len(rows)}" + ("" if total is None else f" of {total}")),
+        ("pass / fail / error", f"{counts['pass']} / {counts['fail']} / {counts['error']}"),
+        ("run time (sum)", f"{sum(r.wall_time for r in rows):.1f} s"),
+        ("FMU", ", ".join(sorted({str(r.fmu_hash)[:16] for r in rows}))),
+        ("code version", ", ".join(sorted({r.code_version for r in rows}))),
+        ("limits", ", ".join(f"{k} = {v:g}" for k, v in campaign.limits.__dict__.items())),
+    ]
+    body = "".join(f"<tr><th>{_esc(k)}</th><td>{_esc(v)}</td></tr>" for k, v in items)
+    return f"<table class='summary'>{body}</table>"
+
+
+def _failures(rows: list[RunRow], db: Path) -> str:
+    bad = [r for r in rows if r.verdict != "pass"]
+    if not bad:
+        return "<p>Every run passed.</p>"
+    lines = []
+    for r in bad:
+        why = r.reason if r.verdict == "fail" else (r.error or "").splitlines()[0]
+        params = ", ".join(f"{k} = {v!r}" for k, v in r.params.items())
+        command = f"mil campaign rerun {db} {r.run_id}"
+        lines.append(
+            f"<tr class='{r.verdict}'><td>{r.run_id}</td><td>{_esc(r.sweep)}</td>"
+            f"<td>{r.verdict}</td><td>{_esc(params)}</td><td>{_esc(why)}</td>"
+            f"<td><code>{_esc(command)}</code></td></tr>"
+        )
+    head = "<tr><th>run</th><th>sweep</th><th>verdict</th><th>parameters</th><th>why</th>"
+    return f"<table class='runs'>{head}<th>re-run with plots</th></tr>{''.join(lines)}</table>"
+
+
+def _envelope_table(campaign: Campaign, rows: list[RunRow]) -> str:
+    cells = envelope.results(campaign, rows)
+    lines = "".join(
+        f"<tr><td>{c.mu:g}</td><td>{c.speed:g}</td>"
+        f"<td>{'-' if c.gap_min is None else f'{c.gap_min:.2f}'}</td><td>{c.gap_limit:.2f}</td>"
+        f"<td>{'-' if c.gap_min is None else f'{c.gap_min / c.gap_limit:.3f}'}</td>"
+        f"<td>{_esc(c.note)}</td></tr>"
+        for c in cells
+    )
+    head = "<tr><th>mu</th><th>speed m/s</th><th>smallest gap avoided m</th><th>limit m</th>"
+    return f"<table class='runs'>{head}<th>ratio</th><th>note</th></tr>{lines}</table>"
+
+
+STYLE = """
+body { font-family: sans-serif; margin: 2em; color: #222; }
+table { border-collapse: collapse; margin: 1em 0; font-size: 0.9em; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: left; vertical-align: top; }
+tr.fail td { background: #fdecec; } tr.error td { background: #f1f1f1; }
+.maps, .dists { display: flex; flex-wrap: wrap; gap: 1em; }
+"""
+
+
+def render(store: Store, x: str | None = None, y: str | None = None) -> str:
+    campaign, rows = store.campaign(), store.rows()
+    if not rows:
+        raise UserError(f"{store.path}: the campaign has no finished runs yet")
+    x, y = _axes(campaign, rows, x, y)
+    panels = outcome_maps(campaign, rows, x, y)
+    cells = envelope.results(campaign, rows) if campaign.envelope is not None else []
+    maps = "".join(
+        _map_figure(p, [(c.speed, c.gap_min) for c in cells if c.mu == p.mu and c.gap_min])
+        for p in panels
+    )
+    note = (
+        ""
+        if any(p.curves for p in panels)
+        else "<p>The physical limits are drawn when the axes are ego.speed and a gap.</p>"
+    )
+    kpis = sorted({k for r in rows for k in (r.kpis or {})})
+    dists = "".join(d for d in (_distribution(k, rows) for k in kpis) if d)
+    data = json.dumps([p.__dict__ for p in panels]).replace("</", "<\\/")
+    env = f"<h2>Envelope</h2>{_envelope_table(campaign, rows)}" if campaign.envelope else ""
+    return (
+        "<!DOCTYPE html><html><head><meta charset='utf-8'>"
+        f"<title>Campaign {_esc(campaign.name)}</title><style>{STYLE}</style></head><body>"
+        f"<h1>Campaign {_esc(campaign.name)}</h1>{_summary(campaign, rows, store.path)}"
+        f"<h2>Outcome maps: {_esc(y)} against {_esc(x)}</h2>{note}<div class='maps'>{maps}</div>"
+        f"{env}<h2>KPI distributions</h2><div class='dists'>{dists}</div>"
+        f"<h2>Failing runs</h2>{_failures(rows, store.path)}"
+        f"<script type='application/json' id='outcome-maps'>{data}</script></body></html>"
+    )
+
+
+def write_report(store: Store, out: Path, x: str | None = None, y: str | None = None) -> None:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(render(store, x, y), encoding="utf-8")
