@@ -10,7 +10,7 @@ import argparse
 import importlib
 import json
 
-SECTIONS: tuple[str, ...] = ()
+SECTIONS: tuple[str, ...] = ("closed_loop",)
 
 
 def run_sections(only: list[str] | None) -> dict:

@@ -1,0 +1,31 @@
+"""Closed-loop real-time factor of each paper run: simulated seconds per wall second, one core.
+
+Each of the seven runs is simulated once, without plots or files, on one reused Plant instance;
+the wall time is the loop's alone (plant, actors, sensor, controller, collision check, recorder),
+not the FMU build or the controller's construction.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def run() -> dict[str, Any]:
+    from models.fmu_build import ensure_fmu
+    from models.plant import Plant
+
+    from mil.reproduce import PAPER_RUNS
+    from mil.runner import run_scenario
+    from mil.scenario import load_scenario
+
+    plant = Plant(ensure_fmu(), vehicle="sedan")
+    out: dict[str, Any] = {}
+    for name in PAPER_RUNS:
+        k = run_scenario(load_scenario(name), plant=plant, plots=False).kpis
+        out[name] = {
+            "rtf": k["sim_time"] / k["wall_time"],
+            "sim_time": k["sim_time"],
+            "wall_time": k["wall_time"],
+            "collision": k["collision"],
+        }
+    return out

@@ -1,0 +1,285 @@
+"""`mil reproduce`: the paper's seven runs and a report setting each number it reports beside ours.
+
+The paper's numbers (Table 3 and sections 4.1-4.3, read through `PAPER_NOTES.md`) are listed in
+`PAPER_NUMBERS` with the reason ours may differ; the report (Markdown and HTML, with each run's
+figures) shows paper, ours, the difference and that reason. `rows` are the DESIGN.md records
+`{scenario, quantity, paper, ours, unit, note}` that `mil reproduce --json` prints.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mil.scenario import Scenario, load_scenario
+
+PAPER_RUNS = (
+    "stationary-high",
+    "stationary-low",
+    "front-car-brake-high",
+    "front-car-brake-low",
+    "pedestrian-high",
+    "pedestrian-low",
+    "oncoming",
+)
+PAPER_MANEUVER = {
+    "stationary-high": "steer",
+    "stationary-low": "brake",
+    "front-car-brake-high": "steer",
+    "front-car-brake-low": "brake",
+    "pedestrian-high": "steer",
+    "pedestrian-low": "brake",
+    "oncoming": "steer",
+}
+# The paper's tracking bounds while steering (sections 4.1.1, 4.2.1, 4.3).
+HEADING_BOUND = {"front-car-brake-high": 0.01, "pedestrian-high": 0.015, "oncoming": 0.005}
+LATERAL_BOUND = 0.1
+
+_WHY_THRESHOLD = (
+    "computed by our controller at its first braking or steering cycle from the tracked speeds "
+    "(and, for a braking lead, its estimated deceleration); the paper's value is for the nominal "
+    "speeds, so a tracker estimate not yet settled or an ego that has already slowed moves it"
+)
+_WHY_PEDESTRIAN = (
+    "Table 3's pedestrian row cannot come out of the paper's printed formulas with the parameters "
+    "that give its front-car row (PAPER_NOTES: it needs tau terms + D_safe = 6.0 m, below D_safe "
+    "alone, 6.86 m); the same formulas give about 79.6 m / 53.2 m, and we do not tune per "
+    "scenario (the paper's text also says 40.8 m for L_s)"
+)
+_WHY_TRIGGER = (
+    "the scenario reveals the obstacle (or starts the lead's braking) at the paper's gap; our "
+    "controller acts at the first 10 ms cycle after its tracker confirms the object, so the "
+    "closing speed times that delay is the difference"
+)
+_WHY_TTC = (
+    "steering starts when TTC^-1 = closing speed / gap reaches 0.5: 33.4 m/s / 0.5 = 66.8 m; the "
+    "paper's 66.7 m uses rounded speeds, and ours is taken at the first 10 ms cycle past 0.5"
+)
+_WHY_AY = (
+    "peak lateral acceleration of our 14-DOF plant (IMU, body frame) over the whole run, the "
+    "return to the lane included; the paper's comes from its own vehicle model and planner weights"
+)
+_WHY_BOUND = "the paper gives an upper bound ('less than'); ours is the maximum while steering"
+_WHY_FINAL = (
+    "the standstill gap depends on the plant's brake dead time and build-up against the delays "
+    "the profile's L_s assumes, and on the cycle at which L <= L_s switches to 7 m/s^2"
+)
+_NO_LW = "the paper does not report L_w; ours for reference"
+
+
+@dataclass(frozen=True)
+class PaperNumber:
+    scenario: str
+    quantity: str
+    paper: float | None
+    unit: str
+    why: str
+    bound: bool = False  # the paper's figure is an upper bound, not a value
+
+
+PAPER_NUMBERS: tuple[PaperNumber, ...] = (
+    PaperNumber("front-car-brake-high", "L_w", None, "m", _NO_LW),
+    PaperNumber("front-car-brake-high", "L_b", 75.7, "m", _WHY_THRESHOLD),
+    PaperNumber("front-car-brake-high", "L_s", 42.3, "m", _WHY_THRESHOLD),
+    PaperNumber("front-car-brake-high", "trigger_gap", 26.0, "m", _WHY_TRIGGER),
+    PaperNumber("front-car-brake-high", "max_abs_ay", 2.6, "m/s^2", _WHY_AY),
+    PaperNumber("front-car-brake-high", "max_lateral_error", 0.1, "m", _WHY_BOUND, True),
+    PaperNumber("front-car-brake-high", "max_heading_error", 0.01, "rad", _WHY_BOUND, True),
+    PaperNumber("front-car-brake-low", "L_w", None, "m", _NO_LW),
+    PaperNumber("front-car-brake-low", "L_b", 75.7, "m", _WHY_THRESHOLD),
+    PaperNumber("front-car-brake-low", "L_s", 42.3, "m", _WHY_THRESHOLD),
+    PaperNumber("front-car-brake-low", "trigger_gap", 60.0, "m", _WHY_TRIGGER),
+    PaperNumber("front-car-brake-low", "final_gap", 4.1, "m", _WHY_FINAL),
+    PaperNumber("pedestrian-high", "L_w", None, "m", _NO_LW),
+    PaperNumber("pedestrian-high", "L_b", 67.6, "m", _WHY_PEDESTRIAN),
+    PaperNumber("pedestrian-high", "L_s", 41.1, "m", _WHY_PEDESTRIAN),
+    PaperNumber("pedestrian-high", "trigger_gap", 30.0, "m", _WHY_TRIGGER + " (paper: 29.7-30 m)"),
+    PaperNumber("pedestrian-high", "max_abs_ay", 2.5, "m/s^2", _WHY_AY),
+    PaperNumber("pedestrian-high", "max_lateral_error", 0.1, "m", _WHY_BOUND, True),
+    PaperNumber("pedestrian-high", "max_heading_error", 0.015, "rad", _WHY_BOUND, True),
+    PaperNumber("pedestrian-low", "L_w", None, "m", _NO_LW),
+    PaperNumber("pedestrian-low", "L_b", 67.6, "m", _WHY_PEDESTRIAN),
+    PaperNumber("pedestrian-low", "L_s", 41.1, "m", _WHY_PEDESTRIAN),
+    PaperNumber("pedestrian-low", "trigger_gap", 55.0, "m", _WHY_TRIGGER),
+    PaperNumber("oncoming", "trigger_gap", 66.7, "m", _WHY_TTC),
+    PaperNumber("oncoming", "ttc_inv", 0.5, "1/s", _WHY_TTC),
+    PaperNumber("oncoming", "max_lateral_error", 0.1, "m", _WHY_BOUND, True),
+    PaperNumber("oncoming", "max_heading_error", 0.005, "rad", _WHY_BOUND, True),
+)
+
+
+def ours(kpis: dict[str, Any], quantity: str) -> Any:
+    """Our value of a reported quantity from a run's KPIs (thresholds at the trigger cycle)."""
+    if quantity in ("L_w", "L_b", "L_s", "ttc_inv"):
+        trigger = kpis.get("trigger")
+        return None if trigger is None else trigger.get(quantity)
+    return kpis.get(quantity)
+
+
+def _note(n: PaperNumber, value: Any) -> str:
+    if value is None:
+        return f"not measured in this run (no trigger); {n.why}"
+    if n.paper is None:
+        return n.why
+    if n.bound:
+        verdict = "meets" if value < n.paper else "EXCEEDS"
+        return f"{verdict} the paper's bound {n.paper:g} {n.unit}; {n.why}"
+    diff = value - n.paper
+    return f"{diff:+.3g} {n.unit} ({100.0 * diff / n.paper:+.1f} %); {n.why}"
+
+
+def comparison_rows(results: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    """The DESIGN.md rows for the runs in `results` (scenario name -> KPIs)."""
+    rows: list[dict[str, Any]] = []
+    for name in PAPER_RUNS:
+        if name not in results:
+            continue
+        kpis = results[name]
+        for n in (p for p in PAPER_NUMBERS if p.scenario == name):
+            value = ours(kpis, n.quantity)
+            rows.append(
+                {
+                    "scenario": name,
+                    "quantity": n.quantity,
+                    "paper": n.paper,
+                    "ours": value,
+                    "unit": n.unit,
+                    "note": _note(n, value),
+                }
+            )
+        rows.append(
+            {
+                "scenario": name,
+                "quantity": "collision",
+                "paper": False,
+                "ours": kpis["collision"],
+                "unit": "",
+                "note": "as the paper"
+                if not kpis["collision"]
+                else f"COLLISION at {kpis['impact_speed']:.2f} m/s relative",
+            }
+        )
+        paper_m = PAPER_MANEUVER[name]
+        ok = kpis["maneuver"] == paper_m
+        rows.append(
+            {
+                "scenario": name,
+                "quantity": "maneuver",
+                "paper": paper_m,
+                "ours": kpis["maneuver"],
+                "unit": "",
+                "note": "as the paper" if ok else f"DIFFERS from the paper's {paper_m}",
+            }
+        )
+    return rows
+
+
+@dataclass(frozen=True)
+class Report:
+    rows: list[dict[str, Any]]
+    results: dict[str, dict[str, Any]]
+    markdown_path: Path
+    html_path: Path
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return "-" if v is None else str(v)
+
+
+FIGURES = (("topview", "top view"), ("longitudinal", "longitudinal"), ("tracking", "tracking"))
+
+
+def _markdown(rows: list[dict[str, Any]], results: dict[str, dict[str, Any]]) -> str:
+    clean = all(not k["collision"] for k in results.values())
+    same = all(k["maneuver"] == PAPER_MANEUVER[n] for n, k in results.items())
+    out = [
+        "# Reproduction of the paper's Table 3 runs",
+        "",
+        f"{len(results)} runs; collision-free: {'all' if clean else 'NOT all'}; "
+        f"the paper's manoeuvre: {'all' if same else 'NOT all'}.",
+        "",
+    ]
+    for name in PAPER_RUNS:
+        if name not in results:
+            continue
+        k = results[name]
+        out += [
+            f"## {name}",
+            "",
+            f"{load_scenario(name).description}. Simulated {k['sim_time']:.2f} s in "
+            f"{k['wall_time']:.2f} s.",
+            "",
+            "| quantity | paper | ours | unit | note |",
+            "|---|---|---|---|---|",
+        ]
+        for r in (r for r in rows if r["scenario"] == name):
+            out.append(
+                f"| {r['quantity']} | {_fmt(r['paper'])} | {_fmt(r['ours'])} | {r['unit']} "
+                f"| {r['note']} |"
+            )
+        out.append("")
+        for stem, title in FIGURES:
+            out.append(f"![{name} {title}](runs/{name}/plots/{stem}.png)")
+        out.append("")
+    return "\n".join(out)
+
+
+def _html(rows: list[dict[str, Any]], results: dict[str, dict[str, Any]]) -> str:
+    e = html.escape
+    parts = [
+        "<!doctype html><html><head><meta charset='utf-8'>",
+        "<title>Reproduction of the paper's Table 3 runs</title>",
+        "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
+        "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:3px 6px;"
+        "font-size:13px;vertical-align:top}img{max-width:100%}</style></head><body>",
+        "<h1>Reproduction of the paper's Table 3 runs</h1>",
+    ]
+    for name in PAPER_RUNS:
+        if name not in results:
+            continue
+        k = results[name]
+        parts.append(
+            f"<h2>{e(name)}</h2><p>{e(load_scenario(name).description)}. "
+            f"Simulated {k['sim_time']:.2f} s in {k['wall_time']:.2f} s.</p>"
+        )
+        parts.append(
+            "<table><tr><th>quantity</th><th>paper</th><th>ours</th><th>unit</th><th>note</th></tr>"
+        )
+        for r in (r for r in rows if r["scenario"] == name):
+            cells = (r["quantity"], _fmt(r["paper"]), _fmt(r["ours"]), r["unit"], r["note"])
+            parts.append("<tr>" + "".join(f"<td>{e(str(c))}</td>" for c in cells) + "</tr>")
+        parts.append("</table>")
+        for stem, title in FIGURES:
+            parts.append(f"<p><img src='runs/{e(name)}/plots/{stem}.svg' alt='{e(title)}'></p>")
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+def reproduce(
+    out: Path,
+    profile: str = "paper",
+    run: Callable[[Scenario, Path], dict[str, Any]] | None = None,
+    names: tuple[str, ...] = PAPER_RUNS,
+) -> Report:
+    """Run the paper's runs into `out/runs/<name>` and write `report.md`, `report.html`,
+    `rows.json`. `run(scenario, out_dir) -> kpis` defaults to the closed loop on the plant FMU."""
+    if run is None:
+        from mil.runner import run_scenario
+
+        def run(scenario: Scenario, out_dir: Path) -> dict[str, Any]:
+            return run_scenario(scenario, profile=profile, out_dir=out_dir).kpis
+
+    out.mkdir(parents=True, exist_ok=True)
+    results = {name: run(load_scenario(name), out / "runs" / name) for name in names}
+    rows = comparison_rows(results)
+    md, page = out / "report.md", out / "report.html"
+    md.write_text(_markdown(rows, results) + "\n", encoding="utf-8")
+    page.write_text(_html(rows, results) + "\n", encoding="utf-8")
+    (out / "rows.json").write_text(json.dumps(rows, indent=1) + "\n", encoding="utf-8")
+    return Report(rows, results, md, page)
