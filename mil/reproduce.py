@@ -120,11 +120,13 @@ def ours(kpis: dict[str, Any], quantity: str) -> Any:
     return kpis.get(quantity)
 
 
-def _note(n: PaperNumber, value: Any) -> str:
+def _note(n: PaperNumber, value: Any, maneuver: str) -> str:
     if value is None:
         return f"not measured in this run (no trigger); {n.why}"
     if n.paper is None:
         return n.why
+    if n.bound and maneuver != "steer":
+        return "not applicable: the ego did not steer in this run"
     if n.bound:
         verdict = "meets" if value < n.paper else "EXCEEDS"
         return f"{verdict} the paper's bound {n.paper:g} {n.unit}; {n.why}"
@@ -148,7 +150,7 @@ def comparison_rows(results: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
                     "paper": n.paper,
                     "ours": value,
                     "unit": n.unit,
-                    "note": _note(n, value),
+                    "note": _note(n, value, kpis["maneuver"]),
                 }
             )
         rows.append(
