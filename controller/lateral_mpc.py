@@ -42,6 +42,7 @@ class LateralMpcConfig:
     q_heading_rate: float = 50.0  # weight on e2', s^2/rad^2
     r_steer: float = 100.0  # weight on the road-wheel command's deviation from feedforward
     r_steer_step: float = 3000.0  # weight on the command's change per prediction step
+    heading_slip_share: float = 1.0  # share of the steady side slip kept in the heading reference
     rate_margin: float = 0.9  # share of the steering rate limit the MPC may use
     angle_margin: float = 0.95  # share of the road-wheel angle limit the MPC may use
     speed_min: float = 2.0  # below this the model of speed_min is used, m/s
@@ -52,28 +53,39 @@ class LateralMpcConfig:
     eps_rel: float = 1e-5
 
     def __post_init__(self) -> None:
-        positive = ("dt", "model_dt", "speed_min", "speed_band", "max_iter", "eps_abs", "eps_rel")
-        for name in positive:
-            if not getattr(self, name) > 0:
-                raise ValueError(
-                    f"LateralMpcConfig.{name}: must be positive, got {getattr(self, name)!r}"
+        for name, (low, low_open, high) in _LIMITS.items():
+            value = getattr(self, name)
+            below = value <= low if low_open else value < low
+            if not math.isfinite(value) or below or value > high:
+                bound = f"{'>' if low_open else '>='} {low}" + (
+                    f" and <= {high}" if high < math.inf else ""
                 )
-        for name in ("q_lateral", "q_lateral_rate", "q_heading", "q_heading_rate", "r_steer_step"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(
-                    f"LateralMpcConfig.{name}: must be >= 0, got {getattr(self, name)!r}"
-                )
-        if not self.r_steer > 0:
-            raise ValueError(f"LateralMpcConfig.r_steer: must be positive, got {self.r_steer!r}")
-        if self.horizon < 2:
-            raise ValueError(f"LateralMpcConfig.horizon: must be >= 2, got {self.horizon!r}")
-        for name in ("rate_margin", "angle_margin"):
-            if not 0 < getattr(self, name) <= 1:
-                raise ValueError(
-                    f"LateralMpcConfig.{name}: must be in (0, 1], got {getattr(self, name)!r}"
-                )
+                raise ValueError(f"LateralMpcConfig.{name}: must be {bound}, got {value!r}")
         if not self.speed_max > self.speed_min:
             raise ValueError("LateralMpcConfig.speed_max: must be above speed_min")
+
+
+# field: (lower bound, lower bound excluded, upper bound)
+_LIMITS = {
+    "dt": (0.0, True, math.inf),
+    "model_dt": (0.0, True, math.inf),
+    "horizon": (2, False, math.inf),
+    "q_lateral": (0.0, False, math.inf),
+    "q_lateral_rate": (0.0, False, math.inf),
+    "q_heading": (0.0, False, math.inf),
+    "q_heading_rate": (0.0, False, math.inf),
+    "r_steer": (0.0, True, math.inf),
+    "r_steer_step": (0.0, False, math.inf),
+    "heading_slip_share": (0.0, False, 1.0),
+    "rate_margin": (0.0, True, 1.0),
+    "angle_margin": (0.0, True, 1.0),
+    "speed_min": (0.0, True, math.inf),
+    "speed_max": (0.0, True, math.inf),
+    "speed_band": (0.0, True, math.inf),
+    "max_iter": (1, False, math.inf),
+    "eps_abs": (0.0, True, math.inf),
+    "eps_rel": (0.0, True, math.inf),
+}
 
 
 @dataclass(frozen=True)
@@ -172,6 +184,7 @@ class LateralMpc:
         ed = np.asarray(sys_d.B)[:, 1]
         gain, terminal, _ = control.dlqr(ad, bd[:, None], self._q, np.array([[cfg.r_steer]]))
         x_ss, u_ss = _steady_state(sys_c)
+        x_ss[2] *= cfg.heading_slip_share
 
         # impulse responses A^k B and A^k E, k = 0..N-1, and the free responses A^k, k = 1..N
         pulse_u = np.empty((n, NX))
