@@ -67,13 +67,17 @@ def maps(text: str) -> list[dict]:
 def test_outcome_map_points_are_the_database_rows(reported):
     store, text = reported
     panels = maps(text)
-    assert [p["mu"] for p in panels] == [1.0, 0.5]
+    assert [(p["sweep"], p["mu"]) for p in panels] == [
+        ("grid", 1.0),
+        ("grid", 0.5),
+        ("broken", 1.0),
+    ]
     for panel in panels:
         assert (panel["x"], panel["y"]) == ("ego.speed", "gap")
         expected = {
             (r.run_id, r.params["ego.speed"], r.params["gap"], r.verdict)
             for r in store.rows()
-            if r.params["road.friction"] == panel["mu"]
+            if r.params["road.friction"] == panel["mu"] and r.sweep == panel["sweep"]
         }
         shown = {(p["run_id"], p["x"], p["y"], p["verdict"]) for p in panel["points"]}
         assert shown == expected
@@ -88,7 +92,8 @@ def test_limit_curves_follow_the_formulas_with_the_files_delays(reported):
     for panel in maps(text):
         mu = panel["mu"]
         brake, steer = panel["curves"]["brake"], panel["curves"]["steer"]
-        assert len(brake) >= 20 and brake[0][0] == 0.0 and brake[-1][0] >= 30.0
+        fastest = max(p["x"] for p in panel["points"])
+        assert len(brake) >= 20 and brake[0][0] == 0.0 and brake[-1][0] >= fastest
         for v, gap in brake:
             assert math.isclose(gap, v * (0.2 + 0.4 / 2) + v * v / (2 * mu * g), rel_tol=1e-12)
         for v, gap in steer:

@@ -120,7 +120,6 @@ def table(campaign: Campaign, rows: list[RunRow]) -> dict[str, dict[str, dict]]:
             "gap_min": cell.gap_min,
             "gap_limit": cell.gap_limit,
             "ratio": ratio,
-            "note": cell.note,
         }
     return out
 

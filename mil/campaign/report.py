@@ -33,6 +33,7 @@ CURVE_POINTS = 60
 
 @dataclass(frozen=True)
 class MapPanel:
+    sweep: str
     x: str
     y: str
     mu: float
@@ -58,20 +59,26 @@ def _varied(rows: list[RunRow]) -> list[str]:
     return sorted(varied, key=lambda p: -len(values[p]))
 
 
-def _axes(campaign: Campaign, rows: list[RunRow], x: str | None, y: str | None) -> tuple[str, str]:
+def _axes(
+    campaign: Campaign, rows: list[RunRow], x: str | None, y: str | None
+) -> tuple[str, str] | None:
+    """The map axes: the asked ones where the rows have them, else their most varied ones."""
     if campaign.envelope is not None:
         x, y = x or campaign.envelope.speed_path, y or campaign.envelope.gap_path
     x, y = x or campaign.report_x, y or campaign.report_y
+    known = {p for r in rows for p in r.params}
+    x, y = (x if x in known else None), (y if y in known else None)
     varied = _varied(rows)
     x = x or next((p for p in varied if p != y), None)
     y = y or next((p for p in varied if p != x), None)
-    if x is None or y is None:
-        raise UserError("campaign report: fewer than two varied parameters; give --x and --y")
+    return None if x is None or y is None else (x, y)
+
+
+def _check_axes(rows: list[RunRow], x: str | None, y: str | None) -> None:
     known = {p for r in rows for p in r.params}
     for flag, path in (("--x", x), ("--y", y)):
-        if path not in known:
+        if path is not None and path not in known:
             raise UserError(f"campaign report {flag}: no run has parameter {path!r}")
-    return x, y
 
 
 def _base_friction(scenario: str) -> float:
@@ -95,36 +102,54 @@ def _limit_axes(x: str, y: str) -> str | None:
     return None
 
 
-def outcome_maps(campaign: Campaign, rows: list[RunRow], x: str, y: str) -> list[MapPanel]:
-    """One panel per friction value: the runs' (x, y, verdict) and the limit curves."""
-    frictions: dict[str, float] = {}
-    by_mu: dict[float, list[dict[str, Any]]] = {}
+def outcome_maps(
+    campaign: Campaign, rows: list[RunRow], x: str | None = None, y: str | None = None
+) -> list[MapPanel]:
+    """One panel per sweep and friction value: the runs' (x, y, verdict) and the limit curves.
+
+    The envelope's probes make one sweep; any other sweep is mapped over `x` and `y` where it has
+    them and over its own most varied parameters where it does not.
+    """
+    groups: dict[str, list[RunRow]] = {}
     for row in rows:
-        if not (is_number(row.params.get(x)) and is_number(row.params.get(y))):
-            continue
-        if FRICTION in row.params:
-            mu = float(row.params[FRICTION])
-        else:
-            mu = frictions.setdefault(row.scenario, _base_friction(row.scenario))
-        by_mu.setdefault(mu, []).append(
-            {"run_id": row.run_id, "x": row.params[x], "y": row.params[y], "verdict": row.verdict}
-        )
-    orientation = _limit_axes(x, y)
+        groups.setdefault("envelope" if campaign.envelope else row.sweep, []).append(row)
+    frictions: dict[str, float] = {}
     panels = []
-    for mu in sorted(by_mu, reverse=True):
-        points = by_mu[mu]
-        curves: dict[str, list[list[float]]] = {}
-        if orientation is not None:
-            speeds = [p["x" if orientation == "xy" else "y"] for p in points]
-            grid = np.linspace(0.0, max(speeds) * 1.05, CURVE_POINTS)
-            for name, fn in (
-                ("brake", campaign.limits.brake_gap),
-                ("steer", campaign.limits.steer_gap),
-            ):
-                pairs = [[float(v), fn(float(v), mu)] for v in grid]
-                curves[name] = pairs if orientation == "xy" else [[g, v] for v, g in pairs]
-        panels.append(MapPanel(x, y, mu, points, curves))
+    for sweep, members in groups.items():
+        axes = _axes(campaign, members, x, y)
+        if axes is None:
+            continue
+        sx, sy = axes
+        by_mu: dict[float, list[dict[str, Any]]] = {}
+        for row in members:
+            if not (is_number(row.params.get(sx)) and is_number(row.params.get(sy))):
+                continue
+            if FRICTION in row.params:
+                mu = float(row.params[FRICTION])
+            else:
+                mu = frictions.setdefault(row.scenario, _base_friction(row.scenario))
+            point = {"run_id": row.run_id, "x": row.params[sx], "y": row.params[sy]}
+            by_mu.setdefault(mu, []).append({**point, "verdict": row.verdict})
+        for mu in sorted(by_mu, reverse=True):
+            panels.append(
+                MapPanel(sweep, sx, sy, mu, by_mu[mu], _curves(campaign, sx, sy, mu, by_mu[mu]))
+            )
     return panels
+
+
+def _curves(
+    campaign: Campaign, x: str, y: str, mu: float, points: list[dict[str, Any]]
+) -> dict[str, list[list[float]]]:
+    orientation = _limit_axes(x, y)
+    if orientation is None:
+        return {}
+    speeds = [p["x" if orientation == "xy" else "y"] for p in points]
+    grid = np.linspace(0.0, max(speeds) * 1.05, CURVE_POINTS)
+    curves = {}
+    for name, fn in (("brake", campaign.limits.brake_gap), ("steer", campaign.limits.steer_gap)):
+        pairs = [[float(v), fn(float(v), mu)] for v in grid]
+        curves[name] = pairs if orientation == "xy" else [[g, v] for v, g in pairs]
+    return curves
 
 
 def _map_figure(panel: MapPanel, envelope_points: list[tuple[float, float]]) -> str:
@@ -161,7 +186,7 @@ def _map_figure(panel: MapPanel, envelope_points: list[tuple[float, float]]) -> 
         ax.set_ylim(0.0, top) if _limit_axes(panel.x, panel.y) == "xy" else ax.set_xlim(0.0, top)
     ax.set_xlabel(panel.x)
     ax.set_ylabel(panel.y)
-    ax.set_title(f"mu = {panel.mu:g}")
+    ax.set_title(f"{panel.sweep}, mu = {panel.mu:g}", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     return _svg(fig)
@@ -254,7 +279,7 @@ def render(store: Store, x: str | None = None, y: str | None = None) -> str:
     campaign, rows = store.campaign(), store.rows()
     if not rows:
         raise UserError(f"{store.path}: the campaign has no finished runs yet")
-    x, y = _axes(campaign, rows, x, y)
+    _check_axes(rows, x, y)
     panels = outcome_maps(campaign, rows, x, y)
     cells = envelope.results(campaign, rows) if campaign.envelope is not None else []
     maps = "".join(
@@ -274,7 +299,7 @@ def render(store: Store, x: str | None = None, y: str | None = None) -> str:
         "<!DOCTYPE html><html><head><meta charset='utf-8'>"
         f"<title>Campaign {_esc(campaign.name)}</title><style>{STYLE}</style></head><body>"
         f"<h1>Campaign {_esc(campaign.name)}</h1>{_summary(campaign, rows, store.path)}"
-        f"<h2>Outcome maps: {_esc(y)} against {_esc(x)}</h2>{note}<div class='maps'>{maps}</div>"
+        f"<h2>Outcome maps</h2>{note}<div class='maps'>{maps}</div>"
         f"{env}<h2>KPI distributions</h2><div class='dists'>{dists}</div>"
         f"<h2>Failing runs</h2>{_failures(rows, store.path)}"
         f"<script type='application/json' id='outcome-maps'>{data}</script></body></html>"

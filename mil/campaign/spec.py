@@ -313,7 +313,7 @@ def _sweep(data: Any, index: int, base: Path, default_criteria: dict[str, Criter
 
 
 def _numbers(table: _Table, key: str, default: Any = ...) -> tuple[float, ...]:
-    values = table.get(key, list, default)
+    values = table.get(key, (list, dict), default)
     axis = sampling.axis_values(values, f"{table.where}.{key}")
     for v in axis:
         if isinstance(v, bool) or not isinstance(v, int | float) or v <= 0:
