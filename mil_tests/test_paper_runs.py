@@ -1,0 +1,117 @@
+"""Acceptance on the whole closed loop (plant FMU + controller): the paper's seven runs.
+
+Issue 6 acceptance 1 (no collision, the paper's manoeuvre, final gap, tracking), 2 (bit-identical
+files) and 4 (an imperfect sensor). Tracking bounds per run are the paper's (sections 4.1.1,
+4.2.1, 4.3); the stationary run is not simulated in the paper, so it takes the front car's bound
+("same logic as the braking lead").
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controller.types import Mode
+from mil.loop import MODE_CODES
+from mil.reproduce import HEADING_BOUND, LATERAL_BOUND, PAPER_MANEUVER, PAPER_RUNS
+from mil.runner import RunResult, run_scenario
+from mil.scenario import load_scenario
+
+NOISY_SENSOR = {"sensor.noise_position": 0.3, "sensor.latency": 0.05, "sensor.dropout": 0.1}
+STEERING_RUNS = [n for n in PAPER_RUNS if PAPER_MANEUVER[n] == "steer"]
+BRAKING_RUNS = [n for n in PAPER_RUNS if PAPER_MANEUVER[n] == "brake"]
+
+
+@pytest.fixture(scope="module")
+def plant(fmu_path: Path):
+    from models.plant import Plant
+
+    return Plant(fmu_path, vehicle="sedan")
+
+
+@pytest.fixture(scope="module")
+def paper(plant) -> dict[str, RunResult]:
+    return {n: run_scenario(load_scenario(n), plant=plant, plots=False) for n in PAPER_RUNS}
+
+
+@pytest.mark.req("MIL-007")
+@pytest.mark.parametrize("name", PAPER_RUNS)
+def test_no_collision_with_the_papers_manoeuvre(paper, name: str) -> None:
+    k = paper[name].kpis
+    assert k["collision"] is False, k["contact"]
+    assert k["maneuver"] == PAPER_MANEUVER[name]
+    assert k["min_distance"] > 0.0
+
+
+@pytest.mark.req("MIL-007")
+@pytest.mark.parametrize("name", BRAKING_RUNS)
+def test_low_risk_brakes_at_4_then_7_to_standstill(paper, name: str) -> None:
+    d = paper[name].timeseries
+    mode = d["mode"]
+    brake, full = mode == MODE_CODES[Mode.BRAKE], mode == MODE_CODES[Mode.FULL_BRAKE]
+    assert brake.any() and full.any()
+    assert np.argmax(brake) < np.argmax(full)  # 4 m/s^2 first
+    assert np.all(d["a_target"][brake] == pytest.approx(-4.0, abs=0.05))
+    assert np.all(d["a_target"][full] == pytest.approx(-7.0, abs=0.05))
+    assert not (mode == MODE_CODES[Mode.STEER]).any()
+    assert paper[name].kpis["final_speed"] < 0.05
+
+
+@pytest.mark.req("MIL-007")
+@pytest.mark.parametrize("name", STEERING_RUNS)
+def test_high_risk_steers(paper, name: str) -> None:
+    k = paper[name].kpis
+    assert k["trigger"]["mode"] == "steer"
+    if name != "oncoming":
+        assert k["trigger"]["gap"] <= k["trigger"]["L_s"]  # braking could not avoid it
+
+
+@pytest.mark.req("MIL-007")
+def test_oncoming_warns_then_steers_at_ttc_inv_half(paper) -> None:
+    k = paper["oncoming"].kpis
+    assert k["first_intervention"]["mode"] == "warn"
+    assert k["trigger"]["mode"] == "steer" and k["trigger"]["ttc_inv"] >= 0.5
+    # 33.4 m/s closing: 66.8 m at TTC^-1 = 0.5; one 10 ms cycle is 0.33 m, tracking lag a few
+    assert 62.0 <= k["trigger"]["gap"] <= 66.8
+    assert k["warning_lead_time"] > 0.5
+
+
+@pytest.mark.req("MIL-008")
+def test_front_car_low_risk_final_gap(paper) -> None:
+    assert 2.0 <= paper["front-car-brake-low"].kpis["final_gap"] <= 8.0
+
+
+@pytest.mark.req("MIL-009")
+@pytest.mark.parametrize("name", STEERING_RUNS)
+def test_tracking_while_steering(paper, name: str) -> None:
+    k = paper[name].kpis
+    assert k["max_lateral_error"] < LATERAL_BOUND
+    assert k["max_heading_error"] < HEADING_BOUND.get(name, HEADING_BOUND["front-car-brake-high"])
+
+
+@pytest.mark.req("MIL-002")
+def test_same_run_twice_gives_identical_files(plant, tmp_path: Path) -> None:
+    s = load_scenario("front-car-brake-high", NOISY_SENSOR)
+    for run in ("a", "b"):
+        run_scenario(s, plant=plant, out_dir=tmp_path / run, plots=False)
+    for f in ("kpis.json", "timeseries.csv"):
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
+
+
+@pytest.mark.req("MIL-010")
+@pytest.mark.parametrize("name", PAPER_RUNS)
+def test_imperfect_sensor_still_avoids_the_collision(plant, name: str) -> None:
+    k = run_scenario(load_scenario(name, NOISY_SENSOR), plant=plant, plots=False).kpis
+    assert k["collision"] is False, k["contact"]
+
+
+@pytest.mark.req("MIL-012")
+def test_closed_loop_bench_section_reports_each_run() -> None:
+    from mil.benchmarks import closed_loop
+
+    section = closed_loop.run()
+    assert set(section) == set(PAPER_RUNS)
+    for figures in section.values():
+        assert figures["rtf"] > 0.0 and figures["sim_time"] > 0.0
