@@ -42,3 +42,14 @@ def counted(case: Any) -> dict[str, Any]:
         _SERVED.update(runs=0, pid=os.getpid())
     _SERVED["runs"] += 1
     return {**kpis(case), "served_by_this_worker": _SERVED["runs"]}
+
+
+def envelope_threshold(speed: float, mu: float) -> float:
+    """The smallest gap the stand-in avoids: braking after 0.6 s at 90 % of the friction limit."""
+    return 0.6 * speed + speed**2 / (2.0 * 0.9 * mu * 9.81)
+
+
+def envelope(case: Any) -> dict[str, Any]:
+    p = case.overrides
+    speed, mu = p["ego.speed"], p["road.friction"]
+    return {"collision": p["actor.obstacle.visible.gap"] < envelope_threshold(speed, mu)}
