@@ -88,11 +88,19 @@ def make_row(campaign: Campaign, case: Case, outcome: Outcome, fmu_hash: str | N
 
 @dataclass
 class Timing:
-    """Where a campaign's time went, for `mil bench`: runs' own time against the wall clock."""
+    """Where a campaign's time went, for `mil bench`: runs' own time against the executor's."""
 
     runs: int = 0
     run_time: float = 0.0  # s, the runs' own wall times, summed
+    dispatch_time: float = 0.0  # s, case sent to answer received, summed (includes run_time)
+    commit_time: float = 0.0  # s, verdicts and database commits, summed
     elapsed: float = 0.0  # s, from first dispatch to last row committed
+
+    @property
+    def overhead_share(self) -> float:
+        """The executor's time per run beyond the run itself, as a share of the run's own time."""
+        overhead = self.dispatch_time - self.run_time + self.commit_time
+        return overhead / self.run_time if self.run_time > 0 else float("nan")
 
 
 def run_cases(
@@ -108,6 +116,7 @@ def run_cases(
     rows = []
     start = time.perf_counter()
     for case, outcome in executor.map(cases):
+        received = time.perf_counter()
         row = make_row(campaign, case, outcome, fmu_hash)
         store.add(row)
         rows.append(row)
@@ -115,6 +124,8 @@ def run_cases(
         if timing is not None:
             timing.runs += 1
             timing.run_time += outcome.wall_time
+            timing.dispatch_time += outcome.elapsed
+            timing.commit_time += time.perf_counter() - received
     if timing is not None:
         timing.elapsed += time.perf_counter() - start
     return rows

@@ -13,6 +13,7 @@ class Outcome:
     kpis: dict[str, Any] | None
     error: str | None
     wall_time: float  # s, the run's own time (from dispatch when the worker died or hung)
+    elapsed: float = 0.0  # s, from sending the case to the worker to having its answer
 
 
 def plain(value: Any, where: str = "kpis") -> Any:

@@ -126,7 +126,7 @@ class WorkerSlot:
             )
         _, run_id, kpis, error, wall_time = reply
         assert run_id == case.run_id, (run_id, case.run_id)
-        return Outcome(kpis, error, wall_time)
+        return Outcome(kpis, error, wall_time, time.perf_counter() - start)
 
     def close(self) -> None:
         """End the worker: closing its socket makes it leave its loop; kill it if it lingers."""
