@@ -94,7 +94,7 @@ class LateralPathQP:
             polish_refine_iter=5,
             adaptive_rho=True,
             adaptive_rho_interval=25,  # fixed: a time-based interval is not deterministic
-            rho=1.0,
+            rho=0.1,
             sigma=1e-6,
             scaling=10,
             check_termination=5,
@@ -194,6 +194,37 @@ class LateralPathQP:
         return QPSolution(False, status, np.zeros((0, N_STATES)), np.inf, iterations, empty, empty)
 
 
+def reach_bound(
+    t: np.ndarray, v0: float, a0: float, v_max: float, a_max: float, j_max: float
+) -> np.ndarray:
+    """An upper bound on the displacement reachable at the sample times t (from y = 0, t[0] = 0).
+
+    Any path within the limits has a(t) <= min(a0 + j_max t, a_max), so its speed is at most
+    the integral of that, and at most v_max; the displacement is at most the integral of the
+    smaller of the two (here an upper Riemann sum on a grid 1/50 of the sample step). Used to
+    refuse a corridor that no path can follow before asking the solver.
+    """
+    steps = 50
+    dt = float(t[1] - t[0]) / steps
+    tf = np.arange((len(t) - 1) * steps + 1) * dt
+    ta = np.minimum(tf, max(a_max - a0, 0.0) / j_max)
+    v = v0 + a0 * ta + 0.5 * j_max * ta**2 + a_max * (tf - ta)
+    v = np.minimum(v, v_max)
+    y = np.concatenate([[0.0], np.cumsum(np.maximum(v[1:], v[:-1]) * dt)])
+    return y[::steps]
+
+
+def lane_change_shape(sigma: np.ndarray) -> np.ndarray:
+    """The normalised jerk-limited move (0 -> 1 over sigma in [0, 1]) of `lane_change_profile`."""
+    u = np.clip(sigma, 0.0, 1.0)
+    w = np.minimum(u, 1.0 - u)  # the move is point-symmetric about its middle
+    first = 16.0 * w**3 / 3.0
+    r = w - 0.25
+    second = 1.0 / 12.0 + r + 4.0 * r * r - 16.0 * r**3 / 3.0
+    half = np.where(w <= 0.25, first, second)
+    return np.where(u <= 0.5, half, 1.0 - half)
+
+
 def lane_change_profile(
     t: np.ndarray, t_start: float, duration: float, y_from: float, y_to: float
 ) -> np.ndarray:
@@ -204,22 +235,17 @@ def lane_change_profile(
     Returns (len(t), 4) states [y, v, a, j], used to seed the QP.
     """
     dy = y_to - y_from
-    tau = duration / 4.0
-    jerk = 32.0 * dy / duration**3
-    s = np.clip(t - t_start, 0.0, duration)
-    out = np.zeros((len(t), N_STATES))
-    out[:, 0] = y_from
-    # Sum each phase's increment: u is the time spent in phase i (0 before it, tau after it).
-    v0 = a0 = 0.0
-    for i, sign in enumerate((1.0, -1.0, -1.0, 1.0)):
-        j = sign * jerk
-        u = np.clip(s - i * tau, 0.0, tau)
-        out[:, 0] += v0 * u + 0.5 * a0 * u * u + j * u**3 / 6.0
-        out[:, 1] += a0 * u + 0.5 * j * u * u
-        out[:, 2] += j * u
-        out[:, 3] += np.where(
-            (s >= i * tau) & (s < (i + 1) * tau) & (t - t_start < duration), j, 0.0
-        )
-        v0 += a0 * tau + 0.5 * j * tau * tau
-        a0 += j * tau
+    sigma = np.clip((np.asarray(t, dtype=float) - t_start) / duration, 0.0, 1.0)
+    inside = (sigma > 0.0) & (sigma < 1.0)
+    w = np.minimum(sigma, 1.0 - sigma)
+    # speed and acceleration of the normalised move, then scaled by dy and the duration
+    r = w - 0.25
+    speed = np.where(w <= 0.25, 16.0 * w * w, 1.0 + 8.0 * r - 16.0 * r * r)
+    accel = np.where(w <= 0.25, 32.0 * w, 8.0 - 32.0 * r) * np.where(sigma <= 0.5, 1.0, -1.0)
+    jerk = np.where((sigma % 0.75) < 0.25, 32.0, -32.0)
+    out = np.empty((len(sigma), N_STATES))
+    out[:, 0] = y_from + dy * lane_change_shape(sigma)
+    out[:, 1] = np.where(inside, dy * speed / duration, 0.0)
+    out[:, 2] = np.where(inside, dy * accel / duration**2, 0.0)
+    out[:, 3] = np.where(inside, dy * jerk / duration**3, 0.0)
     return out

@@ -27,7 +27,14 @@ import numpy as np
 
 from controller.corridor import Corridor, build_corridor, road_edges
 from controller.hazard import EgoFootprint, HazardWindow, ObstacleMotion, hazard_window
-from controller.path_qp import N_STATES, LateralPathQP, QPSolution, lane_change_profile
+from controller.path_qp import (
+    N_STATES,
+    LateralPathQP,
+    QPSolution,
+    lane_change_profile,
+    lane_change_shape,
+    reach_bound,
+)
 from controller.types import EgoState, Plan, PlanResult, RoadInfo, Target
 from controller.vehicle import VehicleConfig
 
@@ -58,7 +65,8 @@ class PlannerConfig:
     min_speed: float = 3.0  # below this the planner does not steer, m/s
     replan_period: float = 0.1  # s
     replan_reset: float = 0.5  # start a replan from the measured state beyond this offset, m
-    qp_eps: float = 1e-6  # OSQP absolute and relative tolerance
+    qp_eps: float = 1e-3  # OSQP tolerance before polishing (polishing solves the active set)
+    qp_eps_fallback: float = 1e-6  # tolerance to go on with when polishing fails
     qp_max_iter: int = 4000
 
     def __post_init__(self) -> None:
@@ -90,8 +98,11 @@ class PlannerConfig:
         ):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"PlannerConfig.{name} must be >= 0, got {getattr(self, name)}")
-        if self.qp_eps <= 0.0 or self.qp_max_iter < 1:
-            raise ValueError("PlannerConfig.qp_eps must be > 0 and qp_max_iter >= 1")
+        if self.qp_eps <= 0.0 or self.qp_eps_fallback <= 0.0 or self.qp_max_iter < 1:
+            raise ValueError(
+                "PlannerConfig: qp_eps and qp_eps_fallback must be > 0 and qp_max_iter >= 1, got "
+                f"{self.qp_eps}, {self.qp_eps_fallback}, {self.qp_max_iter}"
+            )
         if not (self.lane_change or self.in_lane):
             raise ValueError("PlannerConfig: at least one of lane_change, in_lane must be true")
 
@@ -153,6 +164,7 @@ class EvasionPlannerQP:
             config.weight_ay,
             config.weight_jerk,
             eps=config.qp_eps,
+            eps_polish_fallback=config.qp_eps_fallback,
             max_iter=config.qp_max_iter,
         )
         self._memory: _Memory | None = None
@@ -356,6 +368,9 @@ class EvasionPlannerQP:
         if corridor.blocked:
             return Candidate(side, kind, corridor, None, corridor.blocked)
         lower, upper = self._bounds(start, corridor, road.mu_estimate)
+        unreachable = self._unreachable(lower, upper)
+        if unreachable:
+            return Candidate(side, kind, corridor, None, unreachable)
         if seed is None:
             seed = self._seed(start, corridor)
         sol = self.qp.solve(lower, upper, seed, seed_dual)
@@ -388,6 +403,23 @@ class EvasionPlannerQP:
         lower[0, :3] = upper[0, :3] = state0
         return lower, upper
 
+    def _unreachable(self, lower: np.ndarray, upper: np.ndarray) -> str:
+        """Why no path within the limits can reach the corridor (empty if one may)."""
+        y0, v0, a0 = lower[0, :3]
+        v_lim, a_lim = float(np.max(upper[:, 1])), float(np.max(upper[:, 2]))
+        for sign, need in ((1.0, lower[:, 0] - y0), (-1.0, y0 - upper[:, 0])):
+            reach = reach_bound(
+                self.t_rel, sign * v0, sign * a0, v_lim, a_lim, self.config.jerk_max
+            )
+            late = np.flatnonzero(need > reach + 1e-9)
+            if late.size:
+                k = int(late[0])
+                return (
+                    f"cannot move {need[k]:.2f} m {'left' if sign > 0 else 'right'} by "
+                    f"t=+{self.t_rel[k]:.2f} s within the limits (at most {reach[k]:.2f} m)"
+                )
+        return ""
+
     def _seed(self, start: _Start, corridor: Corridor) -> np.ndarray:
         """A jerk-limited move to where the corridor needs the ego, held, then to the end lane.
 
@@ -401,16 +433,15 @@ class EvasionPlannerQP:
         k_last = int(np.flatnonzero(active)[-1]) if active.any() else 0
         extreme = float(need[active].max() if s > 0 else need[active].min()) if k_last else start.y
         target = corridor.y_end if s * (corridor.y_end - extreme) >= 0.0 else extreme
-        best = None
-        for duration in np.linspace(cfg.horizon - cfg.dt, 4.0 * cfg.dt, 12):
-            prof = lane_change_profile(t, 0.0, float(duration), start.y, target)
-            ok = np.all(prof[: k_last + 1, 0] >= corridor.y_min[: k_last + 1] - 1e-6) and np.all(
-                prof[: k_last + 1, 0] <= corridor.y_max[: k_last + 1] + 1e-6
-            )
-            best = prof
-            if ok:
-                break
-        assert best is not None
+        durations = np.linspace(cfg.horizon - cfg.dt, 4.0 * cfg.dt, 12)
+        ys = start.y + (target - start.y) * lane_change_shape(t[: k_last + 1] / durations[:, None])
+        inside = np.all(
+            (ys >= corridor.y_min[: k_last + 1] - 1e-6)
+            & (ys <= corridor.y_max[: k_last + 1] + 1e-6),
+            axis=1,
+        )
+        duration = float(durations[int(np.argmax(inside))] if inside.any() else durations[-1])
+        best = lane_change_profile(t, 0.0, duration, start.y, target)
         if target != corridor.y_end:
             t_back = t[k_last]
             back = lane_change_profile(
