@@ -44,24 +44,32 @@ def intersect(a: Sequence[Point], b: Sequence[Point]) -> bool:
     return not (_separated_on_axes(a, b) or _separated_on_axes(b, a))
 
 
-def _point_segment(p: Point, q0: Point, q1: Point) -> float:
-    dx, dy = q1[0] - q0[0], q1[1] - q0[1]
-    den = dx * dx + dy * dy
-    u = 0.0 if den == 0.0 else ((p[0] - q0[0]) * dx + (p[1] - q0[1]) * dy) / den
-    u = min(1.0, max(0.0, u))
-    return math.hypot(p[0] - q0[0] - u * dx, p[1] - q0[1] - u * dy)
+def _to_box_frame(p: Point, box: Sequence[Point]) -> Point:
+    """p in the frame of the rectangle `box` (corners as `corners` gives them), centred."""
+    (x0, y0), (x1, y1), (_, _), (x3, y3) = box
+    cx, cy = 0.5 * (x0 + box[2][0]), 0.5 * (y0 + box[2][1])
+    ux, uy = x0 - x1, y0 - y1  # along the length
+    vx, vy = x0 - x3, y0 - y3  # along the width
+    lu, lv = math.hypot(ux, uy), math.hypot(vx, vy)
+    dx, dy = p[0] - cx, p[1] - cy
+    return (dx * ux + dy * uy) / lu, (dx * vx + dy * vy) / lv
+
+
+def _point_box(p: Point, box: Sequence[Point]) -> float:
+    u, v = _to_box_frame(p, box)
+    (x0, y0), (x1, y1), (_, _), (x3, y3) = box
+    hl, hw = 0.5 * math.hypot(x0 - x1, y0 - y1), 0.5 * math.hypot(x0 - x3, y0 - y3)
+    return math.hypot(max(abs(u) - hl, 0.0), max(abs(v) - hw, 0.0))
 
 
 def distance(a: Sequence[Point], b: Sequence[Point]) -> float:
-    """Smallest distance between two rectangles; 0 when they overlap."""
+    """Smallest distance between two rectangles; 0 when they overlap.
+
+    Two disjoint convex polygons are closest at a vertex of one of them, and a point's distance
+    to a rectangle is that to an axis-aligned box in the rectangle's own frame."""
     if intersect(a, b):
         return 0.0
-    best = math.inf
-    for points, poly in ((a, b), (b, a)):
-        for p in points:
-            for i in range(4):
-                best = min(best, _point_segment(p, poly[i], poly[(i + 1) % 4]))
-    return best
+    return min(min(_point_box(p, b) for p in a), min(_point_box(p, a) for p in b))
 
 
 @dataclass(frozen=True)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,14 +41,14 @@ class RunResult:
         return self.recording.plans
 
 
-def ego_geometry(vehicle: Any) -> EgoGeometry:
-    """The footprint and axle positions from the plant's vehicle parameter set."""
+def ego_geometry(vehicle: Mapping[str, float]) -> EgoGeometry:
+    """The footprint and axle positions from the plant's applied parameters."""
     return EgoGeometry(
-        length=float(vehicle.length),
-        width=float(vehicle.width),
-        cg_to_front=float(vehicle.cg_to_front),
-        lf=float(vehicle.lf),
-        lr=float(vehicle.lr),
+        length=vehicle["length"],
+        width=vehicle["width"],
+        cg_to_front=vehicle["cg_to_front"],
+        lf=vehicle["lf"],
+        lr=vehicle["lr"],
     )
 
 
@@ -83,6 +84,8 @@ def run_scenario(
         from models.fmu_build import ensure_fmu
 
         plant = Plant(fmu_path or ensure_fmu(), vehicle=scenario.ego.vehicle)
+    if plant.vehicle_name != scenario.ego.vehicle:
+        plant.reset(vehicle=scenario.ego.vehicle)
     geometry = ego_geometry(plant.vehicle)
     plant.reset(x0=-geometry.cg_to_front, y0=scenario.ego.y, yaw0=0.0, v0=scenario.ego.speed)
     ctrl = controller if controller is not None else make_controller(profile)

@@ -24,6 +24,7 @@ from models.actors import ACTOR_TYPES, ActorEvent, ActorSpec, Trigger, half_exte
 from models.driver import DriverAction, DriverSpec
 from models.road import FrictionZone, RoadSpec
 from models.sensor import SensorSpec
+from models.vehicle_params import available_vehicles
 
 BUILTIN_DIR = Path(__file__).parent / "scenarios"
 FORMAT = 1
@@ -366,8 +367,9 @@ def _road(c: _Checker, value: Any) -> RoadSpec:
 def _ego(c: _Checker, value: Any, road: RoadSpec) -> EgoSpec:
     tbl = c.table(value, "ego", ["speed", "vehicle", "y"])
     vehicle = c.string(tbl, "vehicle", "ego", "sedan")
-    if not _NAME.match(vehicle):
-        raise c.fail("ego.vehicle", f"not a vehicle parameter-set name: {vehicle!r}")
+    if vehicle not in available_vehicles():
+        shipped = ", ".join(available_vehicles())
+        raise c.fail("ego.vehicle", f"unknown vehicle {vehicle!r} (shipped: {shipped})")
     y = c.number(tbl, "y", "ego", 0.0, lo=road.y_right, hi=road.y_left, hint="off the road")
     return EgoSpec(speed=c.number(tbl, "speed", "ego", lo=0.0, hi=70.0), vehicle=vehicle, y=y)
 

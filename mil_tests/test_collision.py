@@ -79,3 +79,34 @@ def test_passing_with_a_small_side_clearance_is_no_contact() -> None:
     mon = CollisionMonitor(4.0, 2.0, [spec])
     assert _drive(mon, 25.0, ActorState(0.0, 30.0, 2.1, 0.0, 0.0, 0.0)) is None
     assert mon.min_distance == pytest.approx(0.1, abs=1e-9)
+
+
+def _boundary(box: list[tuple[float, float]], n: int = 400) -> list[tuple[float, float]]:
+    pts = []
+    for i in range(4):
+        (x0, y0), (x1, y1) = box[i], box[(i + 1) % 4]
+        pts += [(x0 + (x1 - x0) * k / n, y0 + (y1 - y0) * k / n) for k in range(n)]
+    return pts
+
+
+@pytest.mark.req("MIL-003")
+def test_distance_matches_brute_force_on_random_rectangles() -> None:
+    import numpy as np
+
+    rng = np.random.default_rng(11)
+    checked = 0
+    for _ in range(60):
+        a = corners(0.0, 0.0, rng.uniform(-3, 3), rng.uniform(0.3, 5), rng.uniform(0.3, 2.5))
+        b = corners(
+            *rng.uniform(-6, 6, 2), rng.uniform(-3, 3), rng.uniform(0.3, 5), rng.uniform(0.3, 2.5)
+        )
+        pa, pb = np.array(_boundary(a, 100)), np.array(_boundary(b, 100))
+        brute = float(np.min(np.hypot(*(pa[:, None, :] - pb[None, :, :]).transpose(2, 0, 1))))
+        d = distance(a, b)
+        if d == 0.0:
+            assert intersect(a, b)
+            continue
+        # boundary sampled every <= 5 cm: brute force is at most a few cm above the truth
+        assert d <= brute + 1e-12 and brute - d < 0.03
+        checked += 1
+    assert checked > 20

@@ -73,6 +73,8 @@ CASES = [
     ("zone-backwards", ("friction = 1.0", "friction = 1.0\nfriction_zone = "
                         "[{ x_start = 50.0, x_end = 20.0, mu = 0.3 }]"),
      "road.friction_zone.0.x_end: must be greater than x_start (50), got 20"),
+    ("unknown-vehicle", ("speed = 25.0", 'speed = 25.0\nvehicle = "tank"'),
+     "ego.vehicle: unknown vehicle 'tank' (shipped: sedan"),
     ("primary-unknown", ('duration = 10.0', 'duration = 10.0\nprimary = "ghost"'),
      "primary: no actor named 'ghost'"),
 ]  # fmt: skip
