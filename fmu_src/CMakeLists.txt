@@ -1,0 +1,74 @@
+# Builds the vehicle plant FMU (VehiclePlant.fmu) and the model's C benchmark (vm_bench).
+#   cmake -S fmu_src -B build -DFMI_HEADERS_DIR=<fmpy>/c-code && cmake --build build
+# The FMI headers come from the installed fmpy package; they are never kept in the repository.
+cmake_minimum_required(VERSION 3.16)
+project(VehiclePlant C)
+
+set(FMI_HEADERS_DIR "" CACHE PATH "Folder with fmi2Functions.h (fmpy's c-code folder)")
+if(NOT EXISTS "${FMI_HEADERS_DIR}/fmi2Functions.h")
+    message(FATAL_ERROR "FMI_HEADERS_DIR='${FMI_HEADERS_DIR}' has no fmi2Functions.h; pass "
+        "-DFMI_HEADERS_DIR=$(python -c \"import fmpy,os;print(os.path.join(os.path.dirname(fmpy.__file__),'c-code'))\")")
+endif()
+if(NOT CMAKE_BUILD_TYPE)
+    set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+
+set(CMAKE_C_STANDARD 11)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_C_EXTENSIONS OFF)
+
+set(MODEL_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/vm_model.c ${CMAKE_CURRENT_SOURCE_DIR}/src/vm_tire.c)
+set(MODEL_HEADERS ${CMAKE_CURRENT_SOURCE_DIR}/src/vm_model.h ${CMAKE_CURRENT_SOURCE_DIR}/src/vm_tire.h)
+set(WRAPPER_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/fmi2_wrapper.c)
+set(ALL_SOURCES ${MODEL_SOURCES} ${WRAPPER_SOURCES} ${MODEL_HEADERS})
+set(GEN_DIR ${CMAKE_CURRENT_BINARY_DIR}/generated)
+set(TABLE ${CMAKE_CURRENT_SOURCE_DIR}/variables.csv)
+set(GENERATOR ${CMAKE_CURRENT_SOURCE_DIR}/tools/generate.py)
+
+set(GEN_ARGS)
+foreach(src ${ALL_SOURCES})
+    list(APPEND GEN_ARGS --source ${src})
+endforeach()
+add_custom_command(
+    OUTPUT ${GEN_DIR}/modelDescription.xml ${GEN_DIR}/buildDescription.xml
+           ${GEN_DIR}/vm_variables.h ${GEN_DIR}/vm_variables.c
+    COMMAND ${Python3_EXECUTABLE} ${GENERATOR} --table ${TABLE} --out ${GEN_DIR} ${GEN_ARGS}
+    DEPENDS ${TABLE} ${GENERATOR} ${ALL_SOURCES}
+    COMMENT "Generating modelDescription.xml and vm_variables.[ch] from variables.csv")
+
+set(WARNINGS -Wall -Wextra -Werror)
+
+add_library(VehiclePlant SHARED ${MODEL_SOURCES} ${WRAPPER_SOURCES} ${GEN_DIR}/vm_variables.c)
+set_target_properties(VehiclePlant PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidden)
+target_include_directories(VehiclePlant PRIVATE src ${GEN_DIR} ${FMI_HEADERS_DIR})
+target_compile_options(VehiclePlant PRIVATE ${WARNINGS})
+target_link_libraries(VehiclePlant PRIVATE m)
+if(NOT APPLE)
+    target_link_options(VehiclePlant PRIVATE -Wl,--no-undefined)
+endif()
+
+add_executable(vm_bench bench/vm_bench.c ${MODEL_SOURCES} ${GEN_DIR}/vm_variables.c)
+target_include_directories(vm_bench PRIVATE src ${GEN_DIR})
+target_compile_options(vm_bench PRIVATE ${WARNINGS})
+target_link_libraries(vm_bench PRIVATE m)
+
+# Assemble and zip the FMU: modelDescription.xml, binaries/linux64, sources/ (with the
+# generated files and buildDescription.xml, so that `fmpy compile` can rebuild it elsewhere).
+set(FMU_DIR ${CMAKE_CURRENT_BINARY_DIR}/fmu)
+set(FMU_FILE ${CMAKE_CURRENT_BINARY_DIR}/VehiclePlant.fmu)
+add_custom_command(
+    OUTPUT ${FMU_FILE}
+    COMMAND ${CMAKE_COMMAND} -E rm -rf ${FMU_DIR}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${FMU_DIR}/binaries/linux64 ${FMU_DIR}/sources
+    COMMAND ${CMAKE_COMMAND} -E copy ${GEN_DIR}/modelDescription.xml ${FMU_DIR}/
+    COMMAND ${CMAKE_COMMAND} -E copy $<TARGET_FILE:VehiclePlant> ${FMU_DIR}/binaries/linux64/
+    COMMAND ${CMAKE_COMMAND} -E copy ${ALL_SOURCES} ${GEN_DIR}/vm_variables.h
+            ${GEN_DIR}/vm_variables.c ${GEN_DIR}/buildDescription.xml ${FMU_DIR}/sources/
+    COMMAND ${CMAKE_COMMAND} -E chdir ${FMU_DIR} ${CMAKE_COMMAND} -E tar cf ${FMU_FILE}
+            --format=zip modelDescription.xml binaries sources
+    DEPENDS VehiclePlant ${GEN_DIR}/modelDescription.xml ${GEN_DIR}/buildDescription.xml
+            ${ALL_SOURCES}
+    COMMENT "Packaging VehiclePlant.fmu")
+add_custom_target(fmu ALL DEPENDS ${FMU_FILE})

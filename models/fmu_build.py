@@ -1,0 +1,132 @@
+"""Builds the plant FMU on demand into a content-addressed cache, safely across processes.
+
+The cache key is a hash of every file under `fmu_src/` plus the fmpy version (whose FMI headers
+the build uses), so an edited source gives a new build and an unchanged tree reuses the old one.
+Builds run under a file lock: parallel pytest-xdist or campaign workers wait for the first one
+instead of racing. Default cache: ~/.cache/mil-bench/fmu/<hash>/ (MIL_CACHE_DIR replaces
+~/.cache/mil-bench).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import fmpy
+from filelock import FileLock
+
+from mil.errors import UserError
+
+SOURCE_DIR = Path(__file__).resolve().parent.parent / "fmu_src"
+MODEL_IDENTIFIER = "VehiclePlant"
+_DONE = "build-complete"
+
+
+class FmuBuildError(UserError):
+    """The FMU could not be built (cmake or the compiler failed, or a tool is missing)."""
+
+
+@dataclass(frozen=True)
+class FmuBuild:
+    """The products of one build: the FMU, its extracted folder and the C benchmark program."""
+
+    hash: str
+    fmu: Path
+    unzipped: Path
+    bench: Path
+
+
+def fmi_headers_dir() -> Path:
+    """fmpy's folder of FMI headers, which the build compiles against."""
+    return Path(fmpy.__file__).resolve().parent / "c-code"
+
+
+def source_hash(source_dir: Path = SOURCE_DIR) -> str:
+    """Content hash of the FMU sources (paths and bytes) and the fmpy version."""
+    if not (source_dir / "CMakeLists.txt").is_file():
+        raise FmuBuildError(f"{source_dir}: no CMakeLists.txt; the FMU sources are missing")
+    digest = hashlib.sha256(f"fmpy {fmpy.__version__}\n".encode())
+    for path in sorted(p for p in source_dir.rglob("*") if p.is_file()):
+        rel = path.relative_to(source_dir).as_posix()
+        if "__pycache__" in rel:
+            continue
+        digest.update(rel.encode() + b"\0")
+        digest.update(path.read_bytes() + b"\0")
+    return digest.hexdigest()[:16]
+
+
+def cache_root() -> Path:
+    """Root of the bench's cache: $MIL_CACHE_DIR or ~/.cache/mil-bench."""
+    env = os.environ.get("MIL_CACHE_DIR")
+    return Path(env).expanduser() if env else Path.home() / ".cache" / "mil-bench"
+
+
+def ensure_build(source_dir: Path = SOURCE_DIR) -> FmuBuild:
+    """Returns the build of the current sources, building it first if needed."""
+    key = source_hash(source_dir)
+    target = cache_root() / "fmu" / key
+    build = FmuBuild(
+        hash=key,
+        fmu=target / f"{MODEL_IDENTIFIER}.fmu",
+        unzipped=target / MODEL_IDENTIFIER,
+        bench=target / "vm_bench",
+    )
+    if (target / _DONE).is_file():
+        return build
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with FileLock(str(target.parent / f"{key}.lock")):
+        if not (target / _DONE).is_file():
+            _build(source_dir, target, build)
+    return build
+
+
+def ensure_fmu() -> Path:
+    """Path to the plant FMU of the current sources (built on demand)."""
+    return ensure_build().fmu
+
+
+def _run(command: list[str], cwd: Path) -> None:
+    try:
+        result = subprocess.run(command, cwd=cwd, capture_output=True, text=True, check=False)
+    except FileNotFoundError as exc:
+        raise FmuBuildError(f"cannot run {command[0]!r}: {exc}; install CMake >= 3.16") from exc
+    if result.returncode != 0:
+        raise FmuBuildError(
+            f"building the FMU failed: {' '.join(command)} exited with {result.returncode}\n"
+            f"{result.stdout}\n{result.stderr}"
+        )
+
+
+def _build(source_dir: Path, target: Path, build: FmuBuild) -> None:
+    if shutil.which("cmake") is None:
+        raise FmuBuildError("cmake was not found on PATH; install CMake >= 3.16 and a C compiler")
+    if target.exists():
+        shutil.rmtree(target)
+    work = target / "build"
+    work.mkdir(parents=True)
+    configure = [
+        "cmake",
+        "-S",
+        str(source_dir),
+        "-B",
+        str(work),
+        "-DCMAKE_BUILD_TYPE=Release",
+        f"-DFMI_HEADERS_DIR={fmi_headers_dir()}",
+        f"-DPython3_EXECUTABLE={sys.executable}",
+    ]
+    if shutil.which("ninja"):
+        configure += ["-G", "Ninja"]
+    _run(configure, target)
+    _run(["cmake", "--build", str(work)], target)
+    shutil.copy2(work / f"{MODEL_IDENTIFIER}.fmu", build.fmu)
+    shutil.copy2(work / "vm_bench", build.bench)
+    with zipfile.ZipFile(build.fmu) as archive:
+        archive.extractall(build.unzipped)
+    shutil.rmtree(work)
+    (target / _DONE).write_text(build.hash + "\n")

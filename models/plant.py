@@ -1,0 +1,369 @@
+"""The vehicle plant: the FMU stepped through fmpy's low-level `FMU2Slave` API.
+
+The FMU is unzipped once per machine (by `models.fmu_build`), value-reference arrays and
+value buffers are built once per instance, and a step costs one fmi2SetReal, one fmi2DoStep and
+one fmi2GetReal. Inputs and outputs are typed frozen dataclasses; parameter sets (TOML files in
+`models/vehicles/`) and overrides are applied by FMU parameter name.
+Positions are the centre of gravity in the road frame (ISO 8855: x forward, y left, yaw
+counter-clockwise); per-wheel tuples are ordered (FL, FR, RL, RR).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import zipfile
+from collections import deque
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from functools import lru_cache
+from pathlib import Path
+from tempfile import mkdtemp
+from types import MappingProxyType
+
+from fmpy import calloc, free, read_model_description
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2FMUstate,
+    fmi2StepFinishedTYPE,
+)
+
+from mil.errors import UserError
+from models.fmu_build import MODEL_IDENTIFIER, ensure_build
+from models.vehicle_params import VehicleSet, load_vehicle
+
+Wheels = tuple[float, float, float, float]
+_WHEEL_SUFFIX = ("fl", "fr", "rl", "rr")
+
+
+class FmuError(RuntimeError):
+    """An FMI call failed; the message carries what the FMU logged."""
+
+
+@dataclass(frozen=True)
+class PlantInputs:
+    """Actuator commands and road friction, held over one communication step."""
+
+    steering_wheel_angle: float = 0.0  # rad, command to the steering actuator
+    brake_decel: float = 0.0  # m/s^2 demand to the brake system, >= 0
+    drive_torque: float = 0.0  # N m at the wheels of the driven axle(s)
+    mu: Wheels = (1.0, 1.0, 1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class PlantOutputs:
+    """The plant's outputs at time t (see fmu_src/variables.csv for each one's definition)."""
+
+    t: float
+    x: float
+    y: float
+    yaw: float
+    vx: float
+    vy: float
+    yaw_rate: float
+    ax: float
+    ay: float
+    roll: float
+    roll_rate: float
+    pitch: float
+    pitch_rate: float
+    heave: float
+    side_slip: float
+    speed: float
+    distance: float
+    road_wheel_angle: float
+    steering_wheel_angle: float
+    brake_decel_level: float
+    wheel_speed: Wheels
+    fz: Wheels
+    slip_ratio: Wheels
+    slip_angle: Wheels
+    fx: Wheels
+    fy: Wheels
+    brake_torque: Wheels
+
+
+_SCALARS = tuple(f.name for f in fields(PlantOutputs) if f.type == "float" and f.name != "t")
+_PER_WHEEL = tuple(f.name for f in fields(PlantOutputs) if f.type == "Wheels")
+_OUTPUT_NAMES = _SCALARS + tuple(f"{n}_{w}" for n in _PER_WHEEL for w in _WHEEL_SUFFIX)
+_INPUT_NAMES = ("steering_wheel_angle_cmd", "brake_decel_demand", "drive_torque") + tuple(
+    f"mu_{w}" for w in _WHEEL_SUFFIX
+)
+_POSE = ("x0", "y0", "yaw0", "v0")
+
+
+@dataclass(frozen=True)
+class PlantState:
+    """A serialized FMU state with the wrapper's time and outputs: restorable into any Plant
+    instance of the same FMU build (and picklable)."""
+
+    data: bytes
+    time: float
+    outputs: PlantOutputs
+
+
+@lru_cache(maxsize=8)
+def _description(unzipped: str):
+    return read_model_description(unzipped)
+
+
+@lru_cache(maxsize=8)
+def _extract(fmu_path: str, mtime: float) -> str:
+    target = mkdtemp(prefix="plant-fmu-")
+    with zipfile.ZipFile(fmu_path) as archive:
+        archive.extractall(target)
+    return target
+
+
+def _unzipped_dir(fmu_path: Path) -> str:
+    build = ensure_build()
+    if fmu_path.resolve() == build.fmu.resolve():
+        return str(build.unzipped)
+    return _extract(str(fmu_path.resolve()), fmu_path.stat().st_mtime)
+
+
+def _compile_make_outputs():
+    """A PlantOutputs constructor from (t, values in _OUTPUT_NAMES order) that fills the frozen
+    instance's __dict__ in one go: the dataclass __init__ costs ~6 us per step, this ~3 us."""
+    n = len(_SCALARS)
+    scalars = ", ".join(f"{name!r}: v[{i}]" for i, name in enumerate(_SCALARS))
+    wheels = ", ".join(
+        f"{name!r}: (v[{n + 4 * j}], v[{n + 4 * j + 1}], v[{n + 4 * j + 2}], v[{n + 4 * j + 3}])"
+        for j, name in enumerate(_PER_WHEEL)
+    )
+    source = (
+        "def make(t, v):\n"
+        "    o = new(PlantOutputs)\n"
+        f"    setattr_(o, '__dict__', {{'t': t, {scalars}, {wheels}}})\n"
+        "    return o\n"
+    )
+    namespace = {
+        "new": object.__new__,
+        "setattr_": object.__setattr__,
+        "PlantOutputs": PlantOutputs,
+    }
+    exec(source, namespace)
+    return namespace["make"]
+
+
+_make_outputs = _compile_make_outputs()
+
+
+class Plant:
+    """One plant instance. `vehicle` is a shipped set name, a TOML path or a VehicleSet;
+    `parameters` override single FMU parameters; x0, y0, yaw0, v0 set the initial CG pose and
+    forward speed (None keeps the value from the set or the FMU's default)."""
+
+    def __init__(
+        self,
+        fmu_path: Path | str | None = None,
+        vehicle: str | Path | VehicleSet = "sedan",
+        parameters: Mapping[str, float] | None = None,
+        x0: float | None = None,
+        y0: float | None = None,
+        yaw0: float | None = None,
+        v0: float | None = None,
+        instance_name: str = "plant",
+    ) -> None:
+        path = Path(fmu_path) if fmu_path is not None else ensure_build().fmu
+        if not path.is_file():
+            raise UserError(f"plant FMU {path} does not exist")
+        self._unzipped = _unzipped_dir(path)
+        md = _description(self._unzipped)
+        variables = {v.name: v for v in md.modelVariables}
+        self._param_vr = {
+            n: v.valueReference for n, v in variables.items() if v.causality == "parameter"
+        }
+        self._defaults = {n: float(variables[n].start) for n in self._param_vr}
+        self._messages: deque[str] = deque(maxlen=20)
+        self._fmu = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=self._unzipped,
+            modelIdentifier=MODEL_IDENTIFIER,
+            instanceName=instance_name,
+        )
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._on_log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._callbacks.stepFinished = fmi2StepFinishedTYPE()
+        self._fmu.instantiate(callbacks=self._callbacks)
+        f = self._fmu._functions
+        self._c = self._fmu.component
+        self._set_real = f["fmi2SetReal"]
+        self._get_real = f["fmi2GetReal"]
+        self._do_step = f["fmi2DoStep"]
+        self._in_vr = (ctypes.c_uint * 7)(*(variables[n].valueReference for n in _INPUT_NAMES))
+        self._in_val = (ctypes.c_double * 7)()
+        n_out = len(_OUTPUT_NAMES)
+        self._n_out = n_out
+        self._out_vr = (ctypes.c_uint * n_out)(
+            *(variables[n].valueReference for n in _OUTPUT_NAMES)
+        )
+        self._out_val = (ctypes.c_double * n_out)()
+        self._state_buffer = fmi2FMUstate()
+        self._closed = False
+        self._vehicle_set = self._load(vehicle)
+        self._overrides: dict[str, float] = {}
+        self._pose: dict[str, float] = {}
+        self._start(parameters, dict(x0=x0, y0=y0, yaw0=yaw0, v0=v0))
+
+    # ---- setup ----
+
+    def _on_log(self, env, instance, status, category, message) -> None:
+        self._messages.append(message.decode("utf-8", "replace") if message else "")
+
+    def _check(self, status: int, what: str) -> None:
+        if status > 1:
+            detail = "; ".join(self._messages) or "no message logged"
+            self._messages.clear()
+            raise FmuError(f"{what} failed (fmi2 status {status}): {detail}")
+
+    @staticmethod
+    def _load(vehicle: str | Path | VehicleSet) -> VehicleSet:
+        return vehicle if isinstance(vehicle, VehicleSet) else load_vehicle(vehicle)
+
+    def _start(self, parameters: Mapping[str, float] | None, pose: dict[str, float | None]) -> None:
+        if parameters is not None:
+            self._overrides = {k: float(v) for k, v in parameters.items()}
+        self._pose.update({k: float(v) for k, v in pose.items() if v is not None})
+        for key in self._vehicle_set.parameters:
+            if key not in self._param_vr:
+                raise UserError(
+                    f"{self._vehicle_set.path}: parameters.{key} is not a plant parameter"
+                )
+        for key in self._overrides:
+            if key not in self._param_vr:
+                raise UserError(
+                    f"plant parameter {key!r} does not exist; see fmu_src/variables.csv"
+                )
+        applied = dict(self._defaults)
+        applied.update(self._vehicle_set.parameters)
+        applied.update(self._overrides)
+        applied.update(self._pose)
+        names = list(applied)
+        vrs = (ctypes.c_uint * len(names))(*(self._param_vr[n] for n in names))
+        vals = (ctypes.c_double * len(names))(*(applied[n] for n in names))
+        self._messages.clear()
+        try:
+            self._check(self._set_real(self._c, vrs, len(names), vals), "setting the parameters")
+            self._check(self._fmu.fmi2SetupExperiment(self._c, 0, 0.0, 0.0, 0, 0.0), "setup")
+            self._check(self._fmu.fmi2EnterInitializationMode(self._c), "initialization")
+            self._check(self._fmu.fmi2ExitInitializationMode(self._c), "initialization")
+        except FmuError as exc:
+            raise UserError(
+                f"vehicle {self._vehicle_set.name!r}: the plant refused its parameters: {exc}"
+            ) from exc
+        self._vehicle = MappingProxyType(applied)
+        self._time = 0.0
+        self._outputs = self._read_outputs()
+
+    def _read_outputs(self) -> PlantOutputs:
+        self._check(
+            self._get_real(self._c, self._out_vr, self._n_out, self._out_val), "fmi2GetReal"
+        )
+        return _make_outputs(self._time, self._out_val[:])
+
+    # ---- running ----
+
+    @property
+    def vehicle(self) -> Mapping[str, float]:
+        """Every FMU parameter as applied in this run (incl. length, width, cg_to_front)."""
+        return self._vehicle
+
+    @property
+    def vehicle_name(self) -> str:
+        return self._vehicle_set.name
+
+    @property
+    def outputs(self) -> PlantOutputs:
+        return self._outputs
+
+    @property
+    def time(self) -> float:
+        return self._time
+
+    def step(self, inputs: PlantInputs, h: float) -> PlantOutputs:
+        """Holds `inputs` over [t, t+h] and returns the outputs at t+h."""
+        v = self._in_val
+        v[0] = inputs.steering_wheel_angle
+        v[1] = inputs.brake_decel
+        v[2] = inputs.drive_torque
+        v[3], v[4], v[5], v[6] = inputs.mu
+        c = self._c
+        if self._set_real(c, self._in_vr, 7, v) > 1:
+            self._check(3, f"setting the inputs {inputs}")
+        if self._do_step(c, self._time, h, 1) > 1:
+            self._check(3, f"fmi2DoStep at t = {self._time}")
+        self._time += h
+        if self._get_real(c, self._out_vr, self._n_out, self._out_val) > 1:
+            self._check(3, "fmi2GetReal")
+        out = self._outputs = _make_outputs(self._time, self._out_val[:])
+        return out
+
+    def reset(
+        self,
+        x0: float | None = None,
+        y0: float | None = None,
+        yaw0: float | None = None,
+        v0: float | None = None,
+        parameters: Mapping[str, float] | None = None,
+        vehicle: str | Path | VehicleSet | None = None,
+    ) -> PlantOutputs:
+        """fmi2Reset and a new initialization on the same instance. Arguments left None keep
+        their previous values; `parameters` replaces the previous overrides."""
+        self._messages.clear()
+        self._check(self._fmu.fmi2Reset(self._c), "fmi2Reset")
+        if vehicle is not None:
+            self._vehicle_set = self._load(vehicle)
+        self._start(parameters, dict(x0=x0, y0=y0, yaw0=yaw0, v0=v0))
+        return self._outputs
+
+    def get_state(self) -> PlantState:
+        """Snapshot of the complete FMU state (serialized)."""
+        state = fmi2FMUstate()
+        self._check(self._fmu.fmi2GetFMUstate(self._c, ctypes.byref(state)), "fmi2GetFMUstate")
+        try:
+            size = ctypes.c_size_t()
+            self._check(
+                self._fmu.fmi2SerializedFMUstateSize(self._c, state, ctypes.byref(size)),
+                "fmi2SerializedFMUstateSize",
+            )
+            buf = ctypes.create_string_buffer(size.value)
+            self._check(
+                self._fmu.fmi2SerializeFMUstate(self._c, state, buf, size), "fmi2SerializeFMUstate"
+            )
+        finally:
+            self._fmu.fmi2FreeFMUstate(self._c, ctypes.byref(state))
+        return PlantState(data=buf.raw, time=self._time, outputs=self._outputs)
+
+    def set_state(self, state: PlantState) -> None:
+        """Restores a snapshot taken from this or another instance of the same FMU build."""
+        buf = ctypes.create_string_buffer(state.data, len(state.data))
+        self._check(
+            self._fmu.fmi2DeSerializeFMUstate(
+                self._c, buf, len(state.data), ctypes.byref(self._state_buffer)
+            ),
+            "fmi2DeSerializeFMUstate",
+        )
+        self._check(self._fmu.fmi2SetFMUstate(self._c, self._state_buffer), "fmi2SetFMUstate")
+        self._time = state.time
+        self._outputs = state.outputs
+
+    def close(self) -> None:
+        """Frees the instance (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._state_buffer:
+            self._fmu.fmi2FreeFMUstate(self._c, ctypes.byref(self._state_buffer))
+        self._fmu.freeInstance()
+
+    def __enter__(self) -> Plant:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
