@@ -123,6 +123,12 @@ class EgoGeometry:
 
 
 class PlantLike(Protocol):
+    """The plant as the loop uses it: outputs (with the EgoState fields and side_slip) now,
+    and a step holding an input record over h."""
+
+    @property
+    def outputs(self) -> Any: ...
+
     def step(self, inputs: Any, h: float) -> Any: ...
 
 
@@ -167,7 +173,8 @@ def simulate(
     geometry: EgoGeometry,
     config: LoopConfig | None = None,
 ) -> Recording:
-    """Run the scenario to its end (or first contact); `plant` must already be at its start.
+    """Run the scenario to its end (or first contact); `plant` must already be at its start
+    (its `outputs` are the ego state at t = 0).
 
     `make_inputs(steering_wheel_angle=, brake_decel=, drive_torque=, mu=)` builds the plant's
     input record; the plant's `step(inputs, h)` returns outputs with the EgoState fields.
@@ -194,20 +201,8 @@ def simulate(
     channels = EGO_CHANNELS + tuple(c for a in scenario.actors for c in actor_channels(a.name))
     rows: dict[str, list[float]] = {c.name: [] for c in channels}
     plans: list[tuple[float, Plan]] = []
-    ego = EgoState(
-        t=0.0,
-        x=-geometry.cg_to_front,
-        y=scenario.ego.y,
-        yaw=0.0,
-        vx=scenario.ego.speed,
-        vy=0.0,
-        yaw_rate=0.0,
-        ax=0.0,
-        ay=0.0,
-        road_wheel_angle=0.0,
-        steering_wheel_angle=0.0,
-    )
-    side_slip = 0.0
+    ego = _ego_state(0.0, plant.outputs)
+    side_slip = plant.outputs.side_slip
     cmd = ActuatorCommand(0.0, 0.0, 0.0)
     diag = Diagnostics(mode=Mode.NORMAL, reason="not started")
     detected: set[int] = set()
@@ -299,19 +294,7 @@ def simulate(
             h,
         )
         k += 1
-        ego = EgoState(
-            t=k * h,
-            x=out.x,
-            y=out.y,
-            yaw=out.yaw,
-            vx=out.vx,
-            vy=out.vy,
-            yaw_rate=out.yaw_rate,
-            ax=out.ax,
-            ay=out.ay,
-            road_wheel_angle=out.road_wheel_angle,
-            steering_wheel_angle=out.steering_wheel_angle,
-        )
+        ego = _ego_state(k * h, out)
         side_slip = out.side_slip
         before = [a.state for a in actors]
         for a in actors:
@@ -319,6 +302,22 @@ def simulate(
         monitor.check(e0, _footprint_sample(k * h, ego, geometry), before)
     data = {name: np.asarray(v, dtype=np.float64) for name, v in rows.items()}
     return Recording(channels, data, tuple(plans), monitor.contact, monitor.min_distance)
+
+
+def _ego_state(t: float, out: Any) -> EgoState:
+    return EgoState(
+        t=t,
+        x=out.x,
+        y=out.y,
+        yaw=out.yaw,
+        vx=out.vx,
+        vy=out.vy,
+        yaw_rate=out.yaw_rate,
+        ax=out.ax,
+        ay=out.ay,
+        road_wheel_angle=out.road_wheel_angle,
+        steering_wheel_angle=out.steering_wheel_angle,
+    )
 
 
 def _footprint_sample(t: float, ego: EgoState, g: EgoGeometry) -> EgoSample:

@@ -55,6 +55,23 @@ class FakePlant:
     def reset(self, x0: float, y0: float, yaw0: float, v0: float) -> None:
         self.t, self.x, self.y, self.yaw, self.v = 0.0, x0, y0, yaw0, v0
         self.log: list[tuple[float, FakeInputs, float]] = []
+        self.outputs = self._outputs(0.0, 0.0, 0.0, 0.0)
+
+    def _outputs(self, a: float, yaw_rate: float, delta: float, swa: float) -> FakeOutputs:
+        return FakeOutputs(
+            t=self.t,
+            x=self.x,
+            y=self.y,
+            yaw=self.yaw,
+            vx=self.v,
+            vy=0.0,
+            yaw_rate=yaw_rate,
+            ax=a,
+            ay=self.v * yaw_rate,
+            road_wheel_angle=delta,
+            steering_wheel_angle=swa,
+            side_slip=0.0,
+        )
 
     def step(self, inputs: FakeInputs, h: float) -> FakeOutputs:
         self.log.append((self.t, inputs, h))
@@ -67,20 +84,8 @@ class FakePlant:
         self.yaw += yaw_rate * h
         self.v += a * h
         self.t += h
-        return FakeOutputs(
-            t=self.t,
-            x=self.x,
-            y=self.y,
-            yaw=self.yaw,
-            vx=self.v,
-            vy=0.0,
-            yaw_rate=yaw_rate,
-            ax=a,
-            ay=self.v * yaw_rate,
-            road_wheel_angle=delta,
-            steering_wheel_angle=inputs.steering_wheel_angle,
-            side_slip=0.0,
-        )
+        self.outputs = self._outputs(a, yaw_rate, delta, inputs.steering_wheel_angle)
+        return self.outputs
 
 
 class BrakeWhenClose:
