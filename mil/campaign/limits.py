@@ -17,12 +17,16 @@ G = 9.81  # m/s^2
 
 @dataclass(frozen=True)
 class Limits:
-    """Actuator delays and the lateral clearance the limits assume (defaults: the sedan, paper)."""
+    """Actuator delays and the lateral clearance the limits assume.
 
-    brake_dead_time: float = 0.35  # s, tau1 (PAPER_NOTES: reproduces Table 3)
+    Defaults: the plant's sedan (`fmu_src/variables.csv`: brake_tau1, brake_tau2,
+    steer_time_constant; width 1.85 m) against a 1.9 m wide car standing in the ego lane.
+    """
+
+    brake_dead_time: float = 0.35  # s, tau1 (also PAPER_NOTES' reading of Table 3)
     brake_build_time: float = 0.3  # s, tau2
-    steer_delay: float = 0.1  # s, steering actuator lag
-    lateral_offset: float = 1.9  # m, ego half width + obstacle half width
+    steer_delay: float = 0.05  # s, steering actuator first-order lag
+    lateral_offset: float = 1.875  # m, ego half width + obstacle half width
 
     def brake_gap(self, speed: float, mu: float) -> float:
         """Last gap at which braking still stops the ego before a standing obstacle, m."""

@@ -1,0 +1,77 @@
+"""End to end on the real loop: campaign rows equal single runs on a fresh Plant, on both
+executors, with the Plant reused across runs in each worker; `mil campaign rerun` re-runs one."""
+
+from __future__ import annotations
+
+import io
+import json
+import subprocess
+import sys
+
+import pytest
+
+from mil.campaign.execute import run_campaign
+from mil.campaign.executors import DaskExecutor, LocalExecutor
+from mil.campaign.jobs import ScenarioJob, file_hash
+from mil.campaign.spec import load_campaign
+from mil.campaign.store import Store
+from mil.runner import run_scenario
+from mil.scenario import load_scenario
+
+CAMPAIGN = """
+name = "real"
+criteria = { collision = false }
+[[sweep]]
+scenario = "front-car-brake-high"
+set = { duration = 5.0 }
+grid = { "ego.speed" = [24.0, 25.0, 26.0] }
+"""
+
+
+@pytest.mark.req("CMP-011", "CMP-004", "CMP-003")
+def test_campaign_rows_equal_fresh_single_runs_on_either_executor(tmp_path, fmu_path):
+    path = tmp_path / "real.toml"
+    path.write_text(CAMPAIGN)
+    campaign = load_campaign(str(path))
+    job = ScenarioJob(str(fmu_path), file_hash(fmu_path))
+    local, dask = Store(tmp_path / "local.sqlite"), Store(tmp_path / "dask.sqlite")
+    with LocalExecutor(job, workers=1) as ex:  # one worker: its Plant serves all three runs
+        run_campaign(campaign, local, ex, job.fmu_hash, stream=io.StringIO())
+        assert ex.worker_starts == 1
+    with DaskExecutor(job, local_workers=1) as ex:
+        run_campaign(campaign, dask, ex, job.fmu_hash, stream=io.StringIO())
+    assert [r.result() for r in local.rows()] == [r.result() for r in dask.rows()]
+    for row, case in zip(local.rows(), campaign.cases(), strict=True):
+        single = run_scenario(
+            load_scenario(case.scenario, overrides=case.overrides), fmu_path=fmu_path
+        )
+        direct = json.loads(json.dumps({k: v for k, v in single.kpis.items() if k != "wall_time"}))
+        assert row.kpis == direct
+        assert row.fmu_hash == file_hash(fmu_path) and row.verdict in ("pass", "fail")
+
+    out = tmp_path / "rerun"
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mil.cli",
+            "campaign",
+            "rerun",
+            str(local.path),
+            "1",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    printed = json.loads(done.stdout)
+    assert printed["params"] == {"duration": 5.0, "ego.speed": 25.0}
+    rerun = {k: v for k, v in printed["kpis"].items() if k != "wall_time"}
+    assert rerun == local.rows()[1].kpis | {
+        k: v for k, v in rerun.items() if k not in local.rows()[1].kpis
+    }
+    assert (out / "kpis.json").is_file()
+    assert any(out.glob("*.png")) or any(out.glob("**/*.png"))
