@@ -1,0 +1,72 @@
+"""`mil identify`: re-identifies the controller's vehicle model on the plant and writes its TOML."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from controller.vehicle import DEFAULT_VEHICLE_FILE, load_vehicle
+from mil.errors import UserError
+from mil.identify import identify, plant_factory, to_toml
+from models.fmu_build import ensure_fmu
+
+
+def _overrides(items: list[str]) -> dict[str, float]:
+    values: dict[str, float] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not sep or not name or not math.isfinite(value):
+            raise UserError(f"--set {item!r}: expected PARAMETER=NUMBER, e.g. tire_lat_b_front=9.0")
+        values[name.strip()] = value
+    return values
+
+
+def _command(args: argparse.Namespace) -> int:
+    out = (
+        Path(args.out)
+        if args.out
+        else DEFAULT_VEHICLE_FILE.with_name(f"vehicle_{args.vehicle}.toml")
+    )
+    parameters = _overrides(args.set or [])
+    result = identify(plant_factory(ensure_fmu(), args.vehicle, parameters))
+    try:
+        out.write_text(to_toml(result, args.vehicle, parameters))
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot write ({exc.strerror})") from None
+    try:
+        load_vehicle(out)  # what was written loads back
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    v = result.vehicle
+    print(
+        f"{out}: mass {v.mass:.1f} kg, iz {v.iz:.0f} kg m^2, lf {v.lf:.3f} m, lr {v.lr:.3f} m, "
+        f"cf {v.cf:.0f} N/rad, cr {v.cr:.0f} N/rad, understeer "
+        f"{result.details['understeer_gradient_deg_per_g']:.2f} deg/g"
+    )
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "identify",
+        help="identify the controller's vehicle model on the plant and write its TOML",
+        description=__doc__ + " The procedure is documented in mil/identify.py.",
+    )
+    p.add_argument("--vehicle", default="sedan", help="plant vehicle parameter set (default sedan)")
+    p.add_argument(
+        "--out",
+        metavar="FILE",
+        help="TOML file to write; default controller/vehicle_<VEHICLE>.toml",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="PARAMETER=VALUE",
+        help="override one plant parameter for the identification runs (repeatable)",
+    )
+    p.set_defaults(func=_command)
