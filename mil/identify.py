@@ -309,10 +309,12 @@ def _steady_points(test: _Test, speed: float, swa_levels: np.ndarray) -> np.ndar
     return np.array(points)
 
 
-def identify(
-    make_plant: Callable[[float], Plant], base: VehicleConfig = VehicleConfig()
-) -> Identified:
-    """Runs the whole procedure; `make_plant(speed)` gives a fresh plant driving straight."""
+def identify(make_plant: Callable[[float], Plant], base: VehicleConfig | None = None) -> Identified:
+    """Runs the whole procedure; `make_plant(speed)` gives a fresh plant driving straight.
+
+    `base` supplies what is not identified (geometry, limits); default VehicleConfig().
+    """
+    base = base or VehicleConfig()
     fz_front, fz_rear = _weigh(make_plant)
     steering = _steering(make_plant)
     longi = _longitudinal(make_plant)
