@@ -1,7 +1,7 @@
 """The figures engineers look at after a run, PNG and SVG, in one consistent look.
 
 - `topview`: road, footprints over time (ego and actors, every 0.5 s), scenery, the corridor and
-  the planned path of the first evasive plan, and the driven path (paper Figs. 13, 17, 21);
+  path of the first evasive plan, later replans (thin) and the driven path (Figs. 13, 17, 21);
 - `longitudinal`: speed, deceleration, the mode timeline and the gap against L_w, L_b, L_s
   (paper Figs. 15, 19);
 - `tracking`: lateral and heading error, steering-wheel angle, lateral acceleration
@@ -40,6 +40,7 @@ STYLE = {
     "svg.hashsalt": "mil-bench",
 }
 FOOTPRINT_EVERY = 0.5  # s
+MAX_REPLANS = 12  # replanned paths drawn, thinned evenly
 
 
 def _save(fig: plt.Figure, out: Path, stem: str) -> list[Path]:
@@ -107,7 +108,11 @@ def topview(scenario: Scenario, rec: Recording, geometry: EgoGeometry, out: Path
                 zorder=2,
                 label="corridor",
             )
-            ax.plot(plan.x, plan.y, color=PLAN, lw=1.6, ls="--", zorder=4, label="planned path")
+            ax.plot(plan.x, plan.y, color=PLAN, lw=1.6, ls="--", zorder=4, label="first plan")
+            replans = [p for _, p in rec.plans if p.side != 0 and p is not plan]
+            for i, p in enumerate(replans[:: max(1, len(replans) // MAX_REPLANS)]):
+                label = "replans" if i == 0 else None
+                ax.plot(p.x, p.y, color=PLAN, lw=0.6, alpha=0.35, zorder=3, label=label)
         ax.plot(d["x"], d["y"], color=EGO, lw=1.4, zorder=4, label="driven path (CG)")
         off = geometry.cg_to_front - 0.5 * geometry.length
         idx = _every(d["t"])
