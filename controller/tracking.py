@@ -1,0 +1,389 @@
+"""Object tracking: a constant-acceleration Kalman filter per sensed object, in the road frame.
+
+Each track runs an interacting-multiple-model (IMM) pair of constant-acceleration filters that
+differ only in their white-jerk noise: a steady model, quiet enough that a constant acceleration
+is estimated to a fraction of 1 m/s^2, and a manoeuvre model that follows the onset of hard
+braking within a few cycles. The IMM weighs them by how well each predicted the measurement.
+
+The sensor reports each object relative to the ego's front bumper in the ego's body axes, taken
+at `t_measured` (earlier than the cycle when the sensor has latency). Each measurement is moved
+into the road frame with the ego pose of its own time (a short pose history, interpolated), so
+latency does not smear the ego's motion into the object's. A track's filter state stays at the
+time of its last measurement; what the tracker reports is that state predicted to the current
+cycle, so coasting through dropouts is the same prediction as compensating latency.
+
+Association: a measurement first goes to the track that last took the same sensor id, if it
+lies within `id_gate_distance` of that track's prediction; the rest are assigned by global
+nearest neighbour (Hungarian method on the Mahalanobis distance) inside the chi-square gate.
+Unassigned measurements start tentative tracks, which are reported once they have
+`confirm_hits` updates. A track not updated for `max_coast_time` is deleted.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.stats import chi2
+
+from controller.types import EgoState, ObjectClass, SensedObject
+from controller.vehicle import VehicleConfig
+
+
+@dataclass(frozen=True)
+class TrackingConfig:
+    """Filter noise, gating and track management. Defaults are the `paper` profile."""
+
+    sigma_position: float = 0.3  # m, assumed 1-sigma position noise of the sensor
+    sigma_velocity: float = 0.3  # m/s, assumed 1-sigma velocity noise of the sensor
+    use_velocity: bool = True  # fuse the sensor's velocity (else position only)
+    jerk_psd_long: float = 0.3  # m^2/s^5, steady model's white-jerk density along the road
+    jerk_psd_lat: float = 0.3  # m^2/s^5, steady model's white-jerk density across the road
+    manoeuvre_psd_factor: float = 30.0  # manoeuvre model's jerk density over the steady one's
+    manoeuvre_onset_rate: float = 0.05  # 1/s, IMM switching rate steady -> manoeuvre
+    manoeuvre_end_rate: float = 2.0  # 1/s, IMM switching rate manoeuvre -> steady
+    init_sigma_velocity: float = 10.0  # m/s, birth uncertainty when velocity is not fused
+    init_sigma_accel: float = 5.0  # m/s^2, birth uncertainty of the acceleration
+    gate_probability: float = 0.9999  # chi-square gate on the innovation (no id match)
+    id_gate_distance: float = 3.0  # m, largest jump a measurement keeping its sensor id may make
+    confirm_hits: int = 3  # updates before a track is reported
+    max_coast_time: float = 0.5  # s without an update before a track is deleted
+    pose_history_time: float = 1.0  # s of ego poses kept to place delayed measurements
+
+    def __post_init__(self) -> None:
+        positive = (
+            "sigma_position",
+            "sigma_velocity",
+            "jerk_psd_long",
+            "jerk_psd_lat",
+            "manoeuvre_psd_factor",
+            "manoeuvre_onset_rate",
+            "manoeuvre_end_rate",
+            "init_sigma_velocity",
+            "init_sigma_accel",
+            "id_gate_distance",
+            "max_coast_time",
+            "pose_history_time",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, float | int) and math.isfinite(value) and value > 0.0):
+                raise ValueError(f"TrackingConfig.{name} must be finite and > 0, got {value!r}")
+        if not 0.0 < self.gate_probability < 1.0:
+            raise ValueError(
+                f"TrackingConfig.gate_probability must be in (0, 1), got {self.gate_probability!r}"
+            )
+        if self.confirm_hits < 1:
+            raise ValueError(f"TrackingConfig.confirm_hits must be >= 1, got {self.confirm_hits!r}")
+
+
+@dataclass(frozen=True)
+class TrackEstimate:
+    """A confirmed track predicted to the current cycle (road frame, footprint centre)."""
+
+    track_id: int
+    sensor_id: int
+    x: float
+    y: float
+    vx: float
+    vy: float
+    ax: float
+    ay: float
+    length: float
+    width: float
+    heading: float
+    cls: ObjectClass
+    age: float  # s since birth
+    coast_time: float  # s since the last update
+    manoeuvre_probability: float  # IMM weight of the manoeuvre model at the last update
+    cov: np.ndarray  # 6x6 covariance of (x, vx, ax, y, vy, ay)
+
+
+@dataclass(frozen=True)
+class _Measurement:
+    obj: SensedObject
+    z: np.ndarray  # road frame: x, y, vx, vy
+    heading: float
+
+
+class _Track:
+    """Mutable filter state of one track: one state per IMM model, at the last update time."""
+
+    def __init__(self, track_id: int, meas: _Measurement, cfg: TrackingConfig) -> None:
+        self.track_id = track_id
+        self.t = meas.obj.t_measured
+        self.t_birth = meas.obj.t_measured
+        self.hits = 1
+        sv = cfg.sigma_velocity if cfg.use_velocity else cfg.init_sigma_velocity
+        vx0, vy0 = (meas.z[2], meas.z[3]) if cfg.use_velocity else (0.0, 0.0)
+        state = np.array([meas.z[0], vx0, 0.0, meas.z[1], vy0, 0.0])
+        axis_var = [cfg.sigma_position**2, sv**2, cfg.init_sigma_accel**2]
+        cov = np.diag(axis_var + axis_var)
+        self.states = [state, state.copy()]
+        self.covs = [cov, cov.copy()]
+        self.mu = np.array([0.5, 0.5])  # steady, manoeuvre
+        self.take_attributes(meas)
+
+    def take_attributes(self, meas: _Measurement) -> None:
+        self.sensor_id = meas.obj.id
+        self.length = meas.obj.length
+        self.width = meas.obj.width
+        self.heading = meas.heading
+        self.cls = meas.obj.cls
+
+
+def _transition(dt: float) -> np.ndarray:
+    axis = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+    f = np.zeros((6, 6))
+    f[:3, :3] = axis
+    f[3:, 3:] = axis
+    return f
+
+
+def _process_noise(dt: float, psd_long: float, psd_lat: float) -> np.ndarray:
+    """Discrete white-jerk noise for one step of ``dt`` on each axis."""
+    d2, d3, d4, d5 = dt**2, dt**3, dt**4, dt**5
+    axis = np.array(
+        [[d5 / 20.0, d4 / 8.0, d3 / 6.0], [d4 / 8.0, d3 / 3.0, d2 / 2.0], [d3 / 6.0, d2 / 2.0, dt]]
+    )
+    q = np.zeros((6, 6))
+    q[:3, :3] = psd_long * axis
+    q[3:, 3:] = psd_lat * axis
+    return q
+
+
+class Tracker:
+    """Keeps one track per object from the sensor's object lists."""
+
+    def __init__(self, config: TrackingConfig, vehicle: VehicleConfig) -> None:
+        self._cfg = config
+        self._vehicle = vehicle
+        if config.use_velocity:
+            self._h = np.zeros((4, 6))
+            self._h[0, 0] = self._h[1, 3] = self._h[2, 1] = self._h[3, 4] = 1.0
+            self._r = np.diag([config.sigma_position**2] * 2 + [config.sigma_velocity**2] * 2)
+        else:
+            self._h = np.zeros((2, 6))
+            self._h[0, 0] = self._h[1, 3] = 1.0
+            self._r = np.diag([config.sigma_position**2] * 2)
+        self._gate = float(chi2.ppf(config.gate_probability, self._h.shape[0]))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every track and the ego pose history."""
+        self._tracks: list[_Track] = []
+        self._next_id = 1
+        self._poses: list[tuple[float, float, float, float]] = []  # t, bumper x, y, yaw
+        self._t: float | None = None
+
+    @property
+    def gate(self) -> float:
+        """The chi-square gate on the squared Mahalanobis distance of an innovation."""
+        return self._gate
+
+    def step(self, ego: EgoState, objects: tuple[SensedObject, ...]) -> tuple[TrackEstimate, ...]:
+        """Fuse one object list; return the confirmed tracks predicted to ``ego.t``."""
+        t = ego.t
+        if self._t is not None and t < self._t:
+            raise ValueError(f"tracking: time went backwards from {self._t} s to {t} s")
+        self._t = t
+        self._remember_pose(ego)
+        measurements = [self._to_road(obj, t) for obj in objects]
+        ids = [m.obj.id for m in measurements]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"tracking: duplicate object ids in one object list: {sorted(ids)}")
+        for meas_index, track in self._associate(measurements):
+            self._update(track, measurements[meas_index])
+        self._tracks = [tr for tr in self._tracks if t - tr.t <= self._cfg.max_coast_time]
+        return tuple(
+            self._estimate(tr, t) for tr in self._tracks if tr.hits >= self._cfg.confirm_hits
+        )
+
+    def _remember_pose(self, ego: EgoState) -> None:
+        front = self._vehicle.cg_to_front
+        bx = ego.x + front * math.cos(ego.yaw)
+        by = ego.y + front * math.sin(ego.yaw)
+        if self._poses and self._poses[-1][0] == ego.t:
+            self._poses[-1] = (ego.t, bx, by, ego.yaw)
+        else:
+            self._poses.append((ego.t, bx, by, ego.yaw))
+        horizon = ego.t - self._cfg.pose_history_time
+        while len(self._poses) > 1 and self._poses[1][0] <= horizon:
+            self._poses.pop(0)
+
+    def _pose_at(self, t: float) -> tuple[float, float, float]:
+        """Ego bumper pose at ``t``, interpolated in the history (held at its ends)."""
+        times = [p[0] for p in self._poses]
+        k = bisect.bisect_left(times, t)
+        if k <= 0:
+            return self._poses[0][1:]
+        if k >= len(self._poses):
+            return self._poses[-1][1:]
+        (t0, x0, y0, w0), (t1, x1, y1, w1) = self._poses[k - 1], self._poses[k]
+        s = (t - t0) / (t1 - t0)
+        dw = math.remainder(w1 - w0, 2.0 * math.pi)
+        return x0 + s * (x1 - x0), y0 + s * (y1 - y0), w0 + s * dw
+
+    def _to_road(self, obj: SensedObject, t: float) -> _Measurement:
+        values = (obj.t_measured, obj.x, obj.y, obj.vx, obj.vy, obj.length, obj.width, obj.heading)
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"tracking: object {obj.id} has a non-finite field: {obj}")
+        if obj.t_measured > t + 1e-9:
+            raise ValueError(
+                f"tracking: object {obj.id} measured at {obj.t_measured} s, after the cycle {t} s"
+            )
+        if obj.length <= 0.0 or obj.width <= 0.0:
+            raise ValueError(f"tracking: object {obj.id} has a non-positive size: {obj}")
+        bx, by, yaw = self._pose_at(obj.t_measured)
+        c, s = math.cos(yaw), math.sin(yaw)
+        z = np.array(
+            [
+                bx + c * obj.x - s * obj.y,
+                by + s * obj.x + c * obj.y,
+                c * obj.vx - s * obj.vy,
+                s * obj.vx + c * obj.vy,
+            ]
+        )
+        return _Measurement(obj=obj, z=z, heading=yaw + obj.heading)
+
+    def _switch_matrix(self, dt: float) -> np.ndarray:
+        """Markov matrix of the two IMM models (steady, manoeuvre) over ``dt``."""
+        p_on = 1.0 - math.exp(-self._cfg.manoeuvre_onset_rate * dt)
+        p_off = 1.0 - math.exp(-self._cfg.manoeuvre_end_rate * dt)
+        return np.array([[1.0 - p_on, p_on], [p_off, 1.0 - p_off]])
+
+    def _predicted_models(
+        self, track: _Track, t: float
+    ) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
+        """Each model's state and covariance at ``t`` after IMM mixing, and the model weights."""
+        dt = t - track.t
+        if dt <= 0.0:
+            return track.states, track.covs, track.mu
+        pi = self._switch_matrix(dt)
+        weights = pi.T @ track.mu
+        mix = pi * track.mu[:, None] / weights[None, :]
+        f = _transition(dt)
+        cfg = self._cfg
+        states, covs = [], []
+        for j, scale in enumerate((1.0, cfg.manoeuvre_psd_factor)):
+            x0 = sum(mix[i, j] * track.states[i] for i in range(2))
+            p0 = sum(
+                mix[i, j] * (track.covs[i] + np.outer(track.states[i] - x0, track.states[i] - x0))
+                for i in range(2)
+            )
+            q = _process_noise(dt, scale * cfg.jerk_psd_long, scale * cfg.jerk_psd_lat)
+            states.append(f @ x0)
+            covs.append(f @ p0 @ f.T + q)
+        return states, covs, weights
+
+    @staticmethod
+    def _combined(
+        states: list[np.ndarray], covs: list[np.ndarray], weights: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        x = sum(w * s for w, s in zip(weights, states, strict=True))
+        p = sum(
+            w * (c + np.outer(s - x, s - x)) for w, s, c in zip(weights, states, covs, strict=True)
+        )
+        return x, p
+
+    def _distance2(self, track: _Track, meas: _Measurement) -> float:
+        """Squared Mahalanobis distance of the innovation under the model that fits it best.
+
+        Infinite for a measurement older than the track's state (out of sequence).
+        """
+        if meas.obj.t_measured < track.t:
+            return math.inf
+        states, covs, _ = self._predicted_models(track, meas.obj.t_measured)
+        h, z = self._h, meas.z[: self._h.shape[0]]
+        return min(
+            float((z - h @ x) @ np.linalg.solve(h @ p @ h.T + self._r, z - h @ x))
+            for x, p in zip(states, covs, strict=True)
+        )
+
+    def _id_gate_passed(self, track: _Track, meas: _Measurement) -> bool:
+        """Whether a measurement with the track's sensor id is close enough to be the same object.
+
+        A plain distance, not the chi-square gate: sensor ids are usually right, and a sensor
+        noisier than the configured noise must not split its tracks.
+        """
+        if meas.obj.t_measured < track.t:
+            return False
+        x, _ = self._combined(*self._predicted_models(track, meas.obj.t_measured))
+        return math.hypot(meas.z[0] - x[0], meas.z[1] - x[3]) <= self._cfg.id_gate_distance
+
+    def _associate(self, measurements: list[_Measurement]) -> list[tuple[int, _Track]]:
+        """Pairs (measurement index, track); unpaired measurements start new tracks."""
+        pairs: list[tuple[int, _Track]] = []
+        free_tracks = list(self._tracks)
+        free_meas = list(range(len(measurements)))
+        by_sensor_id = {tr.sensor_id: tr for tr in free_tracks}
+        for i in list(free_meas):
+            track = by_sensor_id.get(measurements[i].obj.id)
+            if track is not None and self._id_gate_passed(track, measurements[i]):
+                pairs.append((i, track))
+                free_tracks.remove(track)
+                free_meas.remove(i)
+        if free_tracks and free_meas:
+            cost = np.array(
+                [[self._distance2(tr, measurements[i]) for tr in free_tracks] for i in free_meas]
+            )
+            big = 1e6 * self._gate
+            rows, cols = linear_sum_assignment(np.where(cost <= self._gate, cost, big))
+            taken = set()
+            for r, c in zip(rows, cols, strict=True):
+                if cost[r, c] <= self._gate:
+                    pairs.append((free_meas[r], free_tracks[c]))
+                    taken.add(free_meas[r])
+            free_meas = [i for i in free_meas if i not in taken]
+        for i in free_meas:
+            self._tracks.append(_Track(self._next_id, measurements[i], self._cfg))
+            self._next_id += 1
+        return pairs
+
+    def _update(self, track: _Track, meas: _Measurement) -> None:
+        states, covs, weights = self._predicted_models(track, meas.obj.t_measured)
+        h, z = self._h, meas.z[: self._h.shape[0]]
+        eye = np.eye(6)
+        log_like = np.empty(2)
+        for j in range(2):
+            x, p = states[j], covs[j]
+            s = h @ p @ h.T + self._r
+            nu = z - h @ x
+            gain = np.linalg.solve(s, h @ p).T
+            joseph = eye - gain @ h
+            p = joseph @ p @ joseph.T + gain @ self._r @ gain.T
+            states[j] = x + gain @ nu
+            covs[j] = 0.5 * (p + p.T)
+            log_like[j] = -0.5 * (nu @ np.linalg.solve(s, nu) + math.log(np.linalg.det(s)))
+        posterior = np.log(weights) + log_like
+        posterior = np.exp(posterior - posterior.max())
+        track.mu = np.maximum(posterior / posterior.sum(), 1e-6)
+        track.mu /= track.mu.sum()
+        track.states, track.covs = states, covs
+        track.t = meas.obj.t_measured
+        track.hits += 1
+        track.take_attributes(meas)
+
+    def _estimate(self, track: _Track, t: float) -> TrackEstimate:
+        state, cov = self._combined(*self._predicted_models(track, t))
+        return TrackEstimate(
+            track_id=track.track_id,
+            sensor_id=track.sensor_id,
+            x=float(state[0]),
+            y=float(state[3]),
+            vx=float(state[1]),
+            vy=float(state[4]),
+            ax=float(state[2]),
+            ay=float(state[5]),
+            length=track.length,
+            width=track.width,
+            heading=track.heading,
+            cls=track.cls,
+            age=t - track.t_birth,
+            coast_time=t - track.t,
+            manoeuvre_probability=float(track.mu[1]),
+            cov=cov,
+        )
