@@ -30,6 +30,8 @@ typedef struct {
     double fx_tires, ax, ay, mz;
 } VmEval;
 
+static void body_forces(const VmModel *m, VmEval *e);
+
 static double clampd(double v, double lo, double hi) {
     return v < lo ? lo : (v > hi ? hi : v);
 }
@@ -108,9 +110,8 @@ int vm_validate(const VmParams *p, char *msg, size_t msg_size) {
             "brake_inertia_compensation must lie in [0, 1]");
     REQUIRE(p->abs_enabled == 0.0 || p->abs_enabled == 1.0, "abs_enabled = %g must be 0 or 1",
             p->abs_enabled);
-    REQUIRE(p->abs_slip_reapply > 0.0 && p->abs_slip_reapply < p->abs_slip_release &&
-            p->abs_slip_release < 1.0, "ABS thresholds need 0 < abs_slip_reapply < "
-            "abs_slip_release < 1");
+    REQUIRE(p->abs_slip_reapply > 0.0 && p->abs_slip_reapply < p->abs_slip_release,
+            "ABS thresholds need 0 < abs_slip_reapply < abs_slip_release");
     REQUIRE(p->abs_release_rate > 0.0 && p->abs_reapply_rate > 0.0 && p->abs_min_speed >= 0.0,
             "ABS rates must be > 0 and abs_min_speed >= 0");
     REQUIRE(p->drive_front_share >= 0.0 && p->drive_front_share <= 1.0,
@@ -237,18 +238,26 @@ static void evaluate(VmModel *m, double h_relax, VmEval *e) {
         e->fx[i] = f.fx;
         e->fy[i] = f.fy;
         e->kx_sec[i] = f.kx_sec;
+    }
+    body_forces(m, e);
+}
+
+/* Body-frame tire forces and their sums from the tire-frame forces in e. */
+static void body_forces(const VmModel *m, VmEval *e) {
+    const VmParams *p = &m->p;
+    for (int i = 0; i < 4; ++i) {
         if (i < 2) {
-            e->fxb[i] = f.fx * e->cd - f.fy * e->sd;
-            e->fyb[i] = f.fx * e->sd + f.fy * e->cd;
+            e->fxb[i] = e->fx[i] * e->cd - e->fy[i] * e->sd;
+            e->fyb[i] = e->fx[i] * e->sd + e->fy[i] * e->cd;
         } else {
-            e->fxb[i] = f.fx;
-            e->fyb[i] = f.fy;
+            e->fxb[i] = e->fx[i];
+            e->fyb[i] = e->fy[i];
         }
     }
     /* Sums in left/right pairs so that mirrored inputs give exactly mirrored results. */
     const double fy_front = e->fyb[0] + e->fyb[1], fy_rear = e->fyb[2] + e->fyb[3];
     e->fx_tires = (e->fxb[0] + e->fxb[1]) + (e->fxb[2] + e->fxb[3]);
-    const double drag = d->drag_half * s->vx * fabs(s->vx);
+    const double drag = m->d.drag_half * m->s.vx * fabs(m->s.vx);
     e->ax = (e->fx_tires - drag) / p->mass;
     e->ay = (fy_front + fy_rear) / p->mass;
     e->mz = p->lf * fy_front - p->lr * fy_rear - 0.5 * p->track_front * (e->fxb[0] - e->fxb[1]) -
@@ -293,23 +302,57 @@ static void step(VmModel *m, double h) {
     evaluate(m, h, &e);
 
     /* Brakes with ABS: the pressure factor falls while the wheel slips past the release
-     * threshold and recovers once the slip is back under the reapply threshold. */
+     * threshold and recovers once the slip is back under the reapply threshold. The thresholds
+     * are multiples of the tire's peak slip on the current surface (an idealised ABS: a real one
+     * estimates the surface from the wheel's decelerations). */
     const double level = brake_level(m);
     const double speed = fabs(s->vx);
     double tb[4];
     for (int i = 0; i < 4; ++i) {
         const double t_cmd = brake_command(m, i, level);
         double f = s->abs_factor[i];
+        const double mu = m->u.mu[i] > MU_MIN ? m->u.mu[i] : MU_MIN;
+        const double kappa_peak = d->x_peak_long * mu / d->long_b;
         if (p->abs_enabled != 0.0 && t_cmd > 0.0 && speed > p->abs_min_speed &&
-            e.kappa[i] < -p->abs_slip_release) {
+            e.kappa[i] < -p->abs_slip_release * kappa_peak) {
             f -= p->abs_release_rate * h;
         } else if (p->abs_enabled == 0.0 || speed <= p->abs_min_speed ||
-                   e.kappa[i] > -p->abs_slip_reapply) {
+                   e.kappa[i] > -p->abs_slip_reapply * kappa_peak) {
             f += p->abs_reapply_rate * h;
         }
         s->abs_factor[i] = clampd(f, 0.0, 1.0);
         tb[i] = s->abs_factor[i] * t_cmd;
     }
+
+    /* Wheel spin: linearly implicit in the slip force, brake as a friction torque. */
+    const double R = p->wheel_radius;
+    const double omega0 = p->slip_speed_min / R;
+    for (int i = 0; i < 4; ++i) {
+        const double w = s->omega[i];
+        const double rr_full = p->rolling_resistance * e.fz[i] * R;
+        const double rr = rr_full * clampd(w / omega0, -1.0, 1.0);
+        const double rr_slope = fabs(w) < omega0 ? rr_full / omega0 : 0.0;
+        const double t_free = m->u.drive_torque * d->drive_share[i] - R * e.fx[i] - rr;
+        const double j = p->wheel_inertia + h * (R * R * e.kx_sec[i] / e.vden[i] + rr_slope);
+        double w_new;
+        if (w > 0.0) {
+            w_new = w + h * (t_free - tb[i]) / j;
+            w_new = w_new > 0.0 ? w_new : 0.0;
+        } else if (w < 0.0) {
+            w_new = w + h * (t_free + tb[i]) / j;
+            w_new = w_new < 0.0 ? w_new : 0.0;
+        } else if (t_free > tb[i]) {
+            w_new = h * (t_free - tb[i]) / j;
+        } else if (t_free < -tb[i]) {
+            w_new = h * (t_free + tb[i]) / j;
+        } else {
+            w_new = 0.0;
+        }
+        /* The body gets the same linearized slip force the wheel felt over the step. */
+        e.fx[i] += e.kx_sec[i] * R * (w_new - w) / e.vden[i];
+        s->omega[i] = w_new;
+    }
+    body_forces(m, &e);
 
     /* Sprung body: suspension forces on the body at each corner (compression positive). */
     double fs[4];
@@ -368,32 +411,6 @@ static void step(VmModel *m, double h) {
         s->zu[i] += h * s->wu[i];
     }
 
-    /* Wheel spin: linearly implicit in the slip force, brake as a friction torque. */
-    const double R = p->wheel_radius;
-    const double omega0 = p->slip_speed_min / R;
-    for (int i = 0; i < 4; ++i) {
-        const double w = s->omega[i];
-        const double rr_full = p->rolling_resistance * e.fz[i] * R;
-        const double rr = rr_full * clampd(w / omega0, -1.0, 1.0);
-        const double rr_slope = fabs(w) < omega0 ? rr_full / omega0 : 0.0;
-        const double t_free = m->u.drive_torque * d->drive_share[i] - R * e.fx[i] - rr;
-        const double j = p->wheel_inertia + h * (R * R * e.kx_sec[i] / e.vden[i] + rr_slope);
-        double w_new;
-        if (w > 0.0) {
-            w_new = w + h * (t_free - tb[i]) / j;
-            w_new = w_new > 0.0 ? w_new : 0.0;
-        } else if (w < 0.0) {
-            w_new = w + h * (t_free + tb[i]) / j;
-            w_new = w_new < 0.0 ? w_new : 0.0;
-        } else if (t_free > tb[i]) {
-            w_new = h * (t_free - tb[i]) / j;
-        } else if (t_free < -tb[i]) {
-            w_new = h * (t_free + tb[i]) / j;
-        } else {
-            w_new = 0.0;
-        }
-        s->omega[i] = w_new;
-    }
     s->t += h;
 }
 
