@@ -235,7 +235,8 @@ class RequirementsPlugin:
         counts = ", ".join(f"{s[v]} {v}" for v in trace.VERDICTS)
         terminalreporter.section("requirements")
         terminalreporter.line(f"{s['requirements']} requirements: {counts}")
-        for r in self.trace.requirements:
+        collect_only = self.config.getoption("collectonly")
+        for r in () if collect_only else self.trace.requirements:
             if r.verdict in (trace.FAILED, trace.NOT_VERIFIED):
                 terminalreporter.line(f"  {r.verdict}: {r.id} {r.title}")
         if self.trace.missing:
