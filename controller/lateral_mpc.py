@@ -38,11 +38,11 @@ class LateralMpcConfig:
     horizon: int = 40  # prediction steps
     q_lateral: float = 300.0  # weight on e1, 1/m^2
     q_lateral_rate: float = 5.0  # weight on e1', s^2/m^2
-    q_heading: float = 2000.0  # weight on e2, 1/rad^2
+    q_heading: float = 30000.0  # weight on e2, 1/rad^2
     q_heading_rate: float = 50.0  # weight on e2', s^2/rad^2
     r_steer: float = 100.0  # weight on the road-wheel command's deviation from feedforward
     r_steer_step: float = 3000.0  # weight on the command's change per prediction step
-    heading_slip_share: float = 1.0  # share of the steady side slip kept in the heading reference
+    heading_slip_share: float = 0.0  # share of the steady side slip kept in the heading reference
     rate_margin: float = 0.9  # share of the steering rate limit the MPC may use
     angle_margin: float = 0.95  # share of the road-wheel angle limit the MPC may use
     speed_min: float = 2.0  # below this the model of speed_min is used, m/s

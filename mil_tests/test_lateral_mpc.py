@@ -105,7 +105,8 @@ def test_curvature_feedforward_steady_circle_without_error() -> None:
     """On a 150 m arc at 20 m/s the MPC settles on the steady-state steer with no lateral error."""
     speed, radius = 20.0, 150.0
     plan = _circle_plan(radius, speed)
-    mpc = LateralMpc(LateralMpcConfig(), VEHICLE)
+    # the full side slip in the heading reference: the exact steady state of the CG on the path
+    mpc = LateralMpc(LateralMpcConfig(heading_slip_share=1.0), VEHICLE)
     car = _car(vx=speed)
     log = _run(mpc, car, plan, duration=12.0)
     length = VEHICLE.lf + VEHICLE.lr
