@@ -116,10 +116,21 @@ def test_runs_that_raise_hang_or_kill_their_worker_are_errors_and_the_rest_compl
 
 
 @pytest.mark.req("CMP-005", "CMP-004")
-def test_dask_records_a_worker_killing_run_as_an_error(tmp_path):
+def test_dask_scheduler_records_a_worker_killing_run_as_an_error(tmp_path):
+    import logging
+
+    from distributed import LocalCluster
+
     cases = [Case(i, "s", "x", (("ego.speed", 10.0 + i),), "paper") for i in range(6)]
     cases[2] = Case(2, "s", "x", (("test.fault", "exit"),), "paper")
-    with DaskExecutor(FunctionJob("campaign_numeric:kpis"), local_workers=1) as ex:
-        outcomes = dict((c.run_id, o) for c, o in ex.map(cases))
+    # an "existing" cluster, reached by its scheduler address as with --scheduler tcp://HOST:PORT
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, dashboard_address=None, silence_logs=logging.ERROR
+    ) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tcp://")
+        with DaskExecutor(FunctionJob("campaign_numeric:kpis"), scheduler=address) as ex:
+            outcomes = dict((c.run_id, o) for c, o in ex.map(cases))
+            assert ex.workers == 1
     assert "exit code 70" in outcomes[2].error
     assert all(outcomes[i].kpis == expected_kpis(cases[i]) for i in (0, 1, 3, 4, 5))

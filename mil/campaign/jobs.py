@@ -74,6 +74,12 @@ class ScenarioJob:
         except UserError as exc:
             raise UserError(f"run {case.run_id} ({case.sweep}): {exc}") from None
 
+    def prepare(self) -> None:
+        """Import the loop and instantiate the default sedan's Plant once, before any run."""
+        import mil.runner  # noqa: F401
+
+        _plant(self.fmu_path, "sedan")
+
     def __call__(self, case: Case) -> dict[str, Any]:
         from mil.runner import run_scenario
         from mil.scenario import load_scenario

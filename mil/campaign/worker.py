@@ -52,12 +52,19 @@ def _run(job: Any, case: Case) -> tuple[dict[str, Any] | None, str | None]:
 
 
 def serve(conn: Connection) -> None:
-    """Answer ("init", blob) with ("ready",) or ("init-error", text), then run cases until EOF."""
+    """Answer ("init", blob) with ("ready",) or ("init-error", text), then run cases until EOF.
+
+    A job's optional `prepare()` runs here, before the first case (imports, FMU, Plant), so that
+    the one-off start-up is not counted in a run's time.
+    """
     _, blob = conn.recv()
     try:
         sys_path, job_blob = pickle.loads(blob)
         sys.path.extend(p for p in sys_path if p not in sys.path)
         job = pickle.loads(job_blob)
+        prepare = getattr(job, "prepare", None)
+        if prepare is not None:
+            prepare()
     except Exception as exc:
         conn.send(("init-error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"))
         return
