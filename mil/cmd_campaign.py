@@ -15,14 +15,13 @@ from mil.errors import UserError
 
 def make_job(campaign: Campaign) -> Any:
     """The campaign's run function; the FMU is built here, once, before anything is dispatched."""
-    from mil.campaign.jobs import FunctionJob, ScenarioJob, file_hash
+    from mil.campaign.jobs import FunctionJob, ScenarioJob
 
     if campaign.runner is not None:
         return FunctionJob(campaign.runner)
     from models.fmu_build import ensure_fmu
 
-    fmu = ensure_fmu()
-    return ScenarioJob(str(fmu), file_hash(fmu))
+    return ScenarioJob.for_fmu(ensure_fmu())
 
 
 def check_cases(campaign: Campaign, job: Any) -> None:

@@ -3,16 +3,19 @@ executors, with the Plant reused across runs in each worker; `mil campaign rerun
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import io
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from mil.campaign.execute import run_campaign
 from mil.campaign.executors import DaskExecutor, LocalExecutor
-from mil.campaign.jobs import ScenarioJob, file_hash
+from mil.campaign.jobs import ScenarioJob, _local_fmu, file_hash
 from mil.campaign.spec import load_campaign
 from mil.campaign.store import Store
 from mil.runner import run_scenario
@@ -33,12 +36,14 @@ def test_campaign_rows_equal_fresh_single_runs_on_either_executor(tmp_path, fmu_
     path = tmp_path / "real.toml"
     path.write_text(CAMPAIGN)
     campaign = load_campaign(str(path))
-    job = ScenarioJob(str(fmu_path), file_hash(fmu_path))
+    job = ScenarioJob.for_fmu(fmu_path)
     local, dask = Store(tmp_path / "local.sqlite"), Store(tmp_path / "dask.sqlite")
     with LocalExecutor(job, workers=1) as ex:  # one worker: its Plant serves all three runs
         run_campaign(campaign, local, ex, job.fmu_hash, stream=io.StringIO())
         assert ex.worker_starts == 1
-    with DaskExecutor(job, local_workers=1) as ex:
+    # the Dask workers get the FMU with the job, as on a cluster without a shared file system
+    shipped = dataclasses.replace(job, fmu_path=str(tmp_path / "elsewhere" / "VehiclePlant.fmu"))
+    with DaskExecutor(shipped, local_workers=1) as ex:
         run_campaign(campaign, dask, ex, job.fmu_hash, stream=io.StringIO())
     assert [r.result() for r in local.rows()] == [r.result() for r in dask.rows()]
     for row, case in zip(local.rows(), campaign.cases(), strict=True):
@@ -75,3 +80,13 @@ def test_campaign_rows_equal_fresh_single_runs_on_either_executor(tmp_path, fmu_
     }
     assert (out / "kpis.json").is_file()
     assert any(out.glob("*.png")) or any(out.glob("**/*.png"))
+
+
+@pytest.mark.req("CMP-003")
+def test_a_worker_without_the_fmu_writes_the_shipped_copy_once(tmp_path):
+    data = b"not really an FMU, but bytes with a hash"
+    digest = hashlib.sha256(data).hexdigest()
+    path = Path(_local_fmu(str(tmp_path / "missing.fmu"), digest, data))
+    assert path.read_bytes() == data and path.name.startswith(digest[:16])
+    with pytest.raises(Exception, match="carries no copy"):
+        _local_fmu(str(tmp_path / "missing.fmu"), "0" * 64, data)

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import hashlib
 import importlib
+import os
+import tempfile
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -58,12 +60,43 @@ def _plant(fmu_path: str, vehicle: str) -> Any:
     return Plant(Path(fmu_path), vehicle=vehicle)
 
 
+@cache
+def _local_fmu(fmu_path: str, fmu_hash: str, fmu_bytes: bytes) -> str:
+    """The FMU on this machine: the built one if it is here, else the shipped bytes, written once.
+
+    A Dask worker on another machine has no access to the dispatching machine's build folder;
+    the job carries the FMU (tens of kB) so the cluster needs no shared file system.
+    """
+    path = Path(fmu_path)
+    if path.is_file() and file_hash(path) == fmu_hash:
+        return fmu_path
+    if not fmu_bytes or hashlib.sha256(fmu_bytes).hexdigest() != fmu_hash:
+        raise UserError(f"FMU {fmu_path} is not on this worker and the job carries no copy of it")
+    folder = Path(tempfile.gettempdir()) / "mil-campaign-fmu"
+    folder.mkdir(exist_ok=True)
+    target = folder / f"{fmu_hash[:16]}.fmu"
+    if not target.is_file():
+        partial = folder / f"{fmu_hash[:16]}.{os.getpid()}.part"
+        partial.write_bytes(fmu_bytes)
+        partial.replace(target)
+    return str(target)
+
+
 @dataclass(frozen=True)
 class ScenarioJob:
     """Runs a scenario with overrides through the bench's single-run loop on a reused Plant."""
 
     fmu_path: str
     fmu_hash: str
+    fmu_bytes: bytes = field(default=b"", repr=False)
+
+    @classmethod
+    def for_fmu(cls, fmu_path: Path) -> ScenarioJob:
+        data = Path(fmu_path).read_bytes()
+        return cls(str(fmu_path), hashlib.sha256(data).hexdigest(), data)
+
+    def _fmu(self) -> str:
+        return _local_fmu(self.fmu_path, self.fmu_hash, self.fmu_bytes)
 
     def check(self, case: Case) -> None:
         """Refuse a bad override before anything is dispatched; the loader names path and reason."""
@@ -78,13 +111,13 @@ class ScenarioJob:
         """Import the loop and instantiate the default sedan's Plant once, before any run."""
         import mil.runner  # noqa: F401
 
-        _plant(self.fmu_path, "sedan")
+        _plant(self._fmu(), "sedan")
 
     def __call__(self, case: Case) -> dict[str, Any]:
         from mil.runner import run_scenario
         from mil.scenario import load_scenario
 
         scenario = load_scenario(case.scenario, overrides=case.overrides)
-        plant = _plant(self.fmu_path, scenario.ego.vehicle)
+        plant = _plant(self._fmu(), scenario.ego.vehicle)
         result = run_scenario(scenario, plant=plant, profile=case.profile)
         return dict(result.kpis)
