@@ -159,17 +159,22 @@ def single_track_response(
 def fit_yaw_inertia(
     vehicle: VehicleConfig, speed: float, delta: np.ndarray, vy: np.ndarray, yaw_rate: np.ndarray
 ) -> float:
-    """Yaw inertia for which the linear model best reproduces the measured yaw rate."""
+    """Yaw inertia for which the linear model best reproduces the measured yaw rate.
+
+    The road-wheel angle is sampled every H; over each step the model is driven by the mean of
+    the samples at its ends (the angle moves within a step while the actuator settles).
+    """
+    drive = np.append(0.5 * (delta[:-1] + delta[1:]), delta[-1])
 
     def cost(iz: float) -> float:
         sim = single_track_response(
-            replace(vehicle, iz=iz), speed, delta, np.array([vy[0], yaw_rate[0]]), H
+            replace(vehicle, iz=iz), speed, drive, np.array([vy[0], yaw_rate[0]]), H
         )
         return float(np.sum((sim[:, 1] - yaw_rate) ** 2))
 
     nominal = vehicle.mass * vehicle.lf * vehicle.lr
     result = minimize_scalar(
-        cost, bounds=(0.3 * nominal, 3.0 * nominal), method="bounded", options={"xatol": 1.0}
+        cost, bounds=(0.3 * nominal, 3.0 * nominal), method="bounded", options={"xatol": 1e-3}
     )
     return float(result.x)
 
