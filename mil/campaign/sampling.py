@@ -18,7 +18,7 @@ from mil.errors import UserError
 
 Params = dict[str, Any]
 
-UNITS = {"km/h": 1.0 / 3.6, "deg": math.pi / 180.0, "": 1.0}
+UNITS = {"km/h": lambda v: v / 3.6, "deg": math.radians, "": float}  # to SI
 RANGE_KEYS = {"start", "stop", "step", "num", "unit", "values"}
 
 
@@ -62,7 +62,7 @@ def _clean(x: float) -> float:
     return float(f"{x:.12g}")
 
 
-def _unit(table: Mapping[str, Any], where: str) -> float:
+def _unit(table: Mapping[str, Any], where: str) -> Any:
     unit = table.get("unit", "")
     if unit not in UNITS:
         raise UserError(
@@ -83,9 +83,9 @@ def axis_values(spec: Any, where: str) -> list[Any]:
                 raise UserError(f"{where}: 'values' cannot be combined with {sorted(extra)}")
             if not isinstance(spec["values"], list):
                 raise UserError(f"{where}.values: expected a list, got {spec['values']!r}")
-            values = [_clean(_number(v, f"{where}.values") * scale) for v in spec["values"]]
+            values = [scale(_number(v, f"{where}.values")) for v in spec["values"]]
         else:
-            values = [_clean(v * scale) for v in _range(spec, where)]
+            values = [scale(_clean(v)) for v in _range(spec, where)]
     else:
         raise UserError(
             f"{where}: expected a list or a range table {{start, stop, step}}, got {spec!r}"
@@ -136,12 +136,12 @@ def zipped(table: Mapping[str, Any], where: str) -> list[Params]:
     return [dict(zip(axes, combo, strict=True)) for combo in zip(*axes.values(), strict=True)]
 
 
-def _bounds(spec: Any, where: str) -> tuple[float, float, float]:
+def _bounds(spec: Any, where: str) -> tuple[float, float, Any]:
     """(low, high, unit scale) of one sampled parameter: `[low, high]` or `{low, high, unit}`."""
     if isinstance(spec, list):
         if len(spec) != 2:
             raise UserError(f"{where}: expected [low, high], got {spec!r}")
-        low, high, scale = spec[0], spec[1], 1.0
+        low, high, scale = spec[0], spec[1], float
     elif _is_axis_table(spec, BOUND_KEYS):
         if "low" not in spec or "high" not in spec:
             raise UserError(f"{where}: needs 'low' and 'high'")
@@ -172,10 +172,11 @@ def sample(method: str, n: int, seed: int, bounds: Mapping[str, Any], where: str
         raise UserError(f"{where}.method: expected 'random' or 'lhs', got {method!r}")
     lows = np.array([b[0] for b in flat.values()])
     highs = np.array([b[1] for b in flat.values()])
-    scales = np.array([b[2] for b in flat.values()])
-    values = (lows + unit * (highs - lows)) * scales
+    values = lows + unit * (highs - lows)
+    scales = [b[2] for b in flat.values()]
     return [
-        {path: float(values[i, j]) for j, path in enumerate(flat)} for i in range(values.shape[0])
+        {path: float(scales[j](float(values[i, j]))) for j, path in enumerate(flat)}
+        for i in range(values.shape[0])
     ]
 
 

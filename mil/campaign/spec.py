@@ -6,6 +6,31 @@ relative to the campaign file) with parameters addressed by dotted path (`ego.sp
 `sample` (seeded random or Latin hypercube), each laid over its fixed `set` values. An envelope
 campaign has an `[envelope]` table instead (see `mil.campaign.envelope`). Every problem with the
 file is a `UserError` that names the file, the key and the reason.
+
+    name = "example"                 # required; the campaign ID is name + a hash of the content
+    description = "..."
+    profile = "paper"                # controller profile of every run
+    runner = "module:function"       # optional: a user run function instead of the scenario loop
+    time_limit = 300.0               # s per run; a run past it is killed and recorded as an error
+    kpis = ["collision", "final_gap"]        # optional: KPIs to keep (default: all)
+    criteria = { collision = false, final_gap = { min = 2.0 }, maneuver = { in = ["brake"] } }
+    [limits]                         # optional: delays and clearance of the physical limits
+    brake_dead_time = 0.35
+    [report]                         # optional: default outcome-map axes
+    x = "ego.speed"
+    y = "actor.lead.event.0.when.gap"
+    [[sweep]]
+    name = "fcb"                     # optional label (default sweepN)
+    scenario = "front-car-brake-low" # built-in name or file
+    set = { "road.friction" = 0.8 }  # fixed overrides
+    criteria = { final_gap = { max = 8.0 } }  # optional, over the campaign's
+    grid = { "actor.lead.event.0.when.gap" = { start = 50, stop = 70, step = 5 } }
+    zip = { "ego.speed" = { values = [30, 50], unit = "km/h" }, duration = [8.0, 6.0] }
+    sample = { method = "lhs", n = 50, seed = 1, params = { "road.friction" = [0.3, 1.0] } }
+
+Ranges include their stop (`step`) or give `num` evenly spaced values; `unit` is `km/h` or
+`deg`. The parameter `test.fault` (raise, hang, exit, abort, segfault) is for tests only: the
+worker injects that fault instead of running.
 """
 
 from __future__ import annotations
