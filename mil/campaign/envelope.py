@@ -139,7 +139,10 @@ def run_envelope(
     assert spec is not None
     bound = len(cells(spec)) * steps_per_cell(spec)
     done = len(store.done_ids())
-    progress = Progress(campaign.name, bound, done, stream)
+    counts = store.verdict_counts()
+    progress = Progress(
+        campaign.name, bound, done, stream, failed=counts["fail"], errors=counts["error"]
+    )
     try:
         while True:
             pending = [
@@ -148,6 +151,7 @@ def run_envelope(
                 if not cell.finished
             ]
             if not pending:
+                progress.total = progress.done  # the bound was the worst case
                 break
             run_cases(
                 campaign,

@@ -148,7 +148,15 @@ def run_campaign(
     else:
         done = store.done_ids()
         todo = [c for c in campaign.cases() if c.run_id not in done]
-        progress = Progress(campaign.name, len(todo) + len(done), len(done), stream)
+        counts = store.verdict_counts()
+        progress = Progress(
+            campaign.name,
+            len(todo) + len(done),
+            len(done),
+            stream,
+            failed=counts["fail"],
+            errors=counts["error"],
+        )
         try:
             run_cases(campaign, store, executor, todo, fmu_hash, progress, timing)
         finally:

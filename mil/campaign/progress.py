@@ -17,7 +17,7 @@ def _duration(seconds: float) -> str:
 
 
 class Progress:
-    """Counts finished runs (`total` includes `done` from an earlier, interrupted invocation)."""
+    """Counts finished runs; `done`, `failed` and `errors` start from an earlier invocation's."""
 
     def __init__(
         self,
@@ -27,10 +27,12 @@ class Progress:
         stream: TextIO | None = None,
         interval: float = 10.0,
         bar: bool | None = None,
+        failed: int = 0,
+        errors: int = 0,
     ):
         self.stream = stream or sys.stderr
         self.label, self.total, self.done = label, total, done
-        self.failed = self.errors = 0
+        self.failed, self.errors = failed, errors
         self.interval = interval
         self._start = self._last = time.monotonic()
         self._resumed = done

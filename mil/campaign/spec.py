@@ -437,9 +437,21 @@ def parse_campaign(data: Mapping[str, Any], path: Path) -> Campaign:
 
 
 def _with_id(campaign: Campaign) -> Campaign:
-    """The campaign ID: a hash of everything that decides its runs and verdicts."""
+    """The campaign ID: a hash of everything that decides its runs and verdicts.
+
+    Presentation (description, limits drawn in the report, map axes) and the time limit are left
+    out, so changing them keeps the results and the next invocation records the new values.
+    """
     data = asdict(campaign)
-    for key in ("description", "file", "campaign_id", "time_limit"):
+    for key in (
+        "description",
+        "file",
+        "campaign_id",
+        "time_limit",
+        "limits",
+        "report_x",
+        "report_y",
+    ):
         data.pop(key)
     digest = hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:12]
     return Campaign(**{**campaign.__dict__, "campaign_id": f"{campaign.name}-{digest}"})

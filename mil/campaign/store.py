@@ -120,6 +120,9 @@ class Store:
                 f"--db {self.path}: holds campaign {row[0]}, not {campaign.campaign_id} "
                 "(the campaign file changed, or it is another campaign): use another --db"
             )
+        else:  # the same runs; keep the latest presentation settings (limits, report axes)
+            self._db.execute("UPDATE campaign SET spec = ?", (campaign.to_json(),))
+            self._db.commit()
 
     def campaign(self) -> Campaign:
         row = self._campaign_row()
@@ -129,6 +132,10 @@ class Store:
 
     def done_ids(self) -> set[int]:
         return {r[0] for r in self._db.execute("SELECT run_id FROM run")}
+
+    def verdict_counts(self) -> dict[str, int]:
+        counts = dict(self._db.execute("SELECT verdict, COUNT(*) FROM run GROUP BY verdict"))
+        return {v: counts.get(v, 0) for v in ("pass", "fail", "error")}
 
     def add(self, row: RunRow) -> None:
         """Insert one finished run and commit it at once."""
