@@ -289,7 +289,9 @@ class LateralMpc:
         )
         s_pred = point.s + speed * cfg.model_dt * np.arange(n + 1)
         d = speed * frame.curvature(s_pred)  # path yaw rate over the horizon
-        q = band.gx @ x0 + band.gd @ d
+        # einsum, not BLAS: a multi-threaded BLAS waking its threads for products this small
+        # costs more than the products, and far more on a loaded machine
+        q = np.einsum("ij,j->i", band.gx, x0) + np.einsum("ij,j->i", band.gd, d)
         q[0] -= 2.0 * cfg.r_steer_step * self._u_prev
         self._l[n] = self._u_prev - self._rate_cycle
         self._u[n] = self._u_prev + self._rate_cycle

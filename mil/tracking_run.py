@@ -50,9 +50,10 @@ class TrackingTrace:
     steering_cmd: np.ndarray  # steering-wheel angle command held over the step
     brake_cmd: np.ndarray
     torque_cmd: np.ndarray
-    lateral_error: np.ndarray  # as the lateral tracker measured it at its last run, m
+    lateral_error: np.ndarray  # as the lateral tracker measured it at the step's start, m
     heading_error: np.ndarray  # rad
     lateral_step_s: np.ndarray  # wall time of each lateral tracker call, s (NaN between calls)
+    lateral_cpu_s: np.ndarray  # CPU time of this thread in each lateral tracker call, s
 
 
 def run_tracking(
@@ -71,24 +72,25 @@ def run_tracking(
     if (plan is None) != (lateral is None):
         raise ValueError("run_tracking: give both plan and lateral, or neither")
     n = int(round(duration / h))
-    rows = np.full((n, 14), np.nan)
+    rows = np.full((n, 15), np.nan)
     out = plant.outputs
     steer = brake = torque = 0.0
     e1 = e2 = 0.0
     for k in range(n):
-        step_s = np.nan
+        step_s = cpu_s = np.nan
         if k % controller_every == 0:
             ego = ego_from_plant(out)
             if lateral is not None:
-                start = time.perf_counter()
+                start, start_cpu = time.perf_counter(), time.thread_time()
                 lat = lateral.step(ego, plan)
                 step_s = time.perf_counter() - start
+                cpu_s = time.thread_time() - start_cpu
                 steer, e1, e2 = lat.steering_wheel_angle, lat.lateral_error, lat.heading_error
             if longitudinal is not None:
                 brake, torque = longitudinal.step(ego, a_target(out.t), ax_limit)
         out = plant.step(PlantInputs(steer, brake, torque, mu), h)
         rows[k] = (
             out.t, out.x, out.y, out.vx, out.ax, out.ay, out.side_slip, out.road_wheel_angle,
-            steer, brake, torque, e1, e2, step_s,
+            steer, brake, torque, e1, e2, step_s, cpu_s,
         )  # fmt: skip
-    return TrackingTrace(*(rows[:, i].copy() for i in range(14)))
+    return TrackingTrace(*(rows[:, i].copy() for i in range(15)))
