@@ -424,8 +424,10 @@ void vm_advance(VmModel *m, double h) {
             m->s.grid_phase = 0.0;
             push_brake_sample(m);
         }
+        /* A full step to the next grid point, unless the span ends clearly before it (so that
+         * rounding in the remaining time never shortens a grid step by an ulp). */
         double hs = dt - m->s.grid_phase;
-        if (hs > remaining) {
+        if (hs > remaining + eps) {
             hs = remaining;
         }
         step(m, hs);

@@ -1,0 +1,59 @@
+"""Plant parameter sets: the default sedan against the controller's description and the FMU."""
+
+from __future__ import annotations
+
+import pytest
+from fmpy import read_model_description
+
+from controller.vehicle import VehicleConfig
+from mil.errors import UserError
+from models.plant import Plant
+from models.vehicle_params import available_vehicles, load_vehicle
+
+
+@pytest.mark.req("PLT-013")
+def test_sedan_geometry_matches_the_controller_description(fmu_path):
+    plant = Plant(fmu_path, vehicle="sedan")
+    try:
+        v, c = plant.vehicle, VehicleConfig()
+        for name in ("length", "width", "cg_to_front", "cg_to_rear", "lf", "lr", "mass", "iz"):
+            assert v[name] == getattr(c, name), name
+        assert v["steering_ratio"] == c.steering_ratio
+        assert v["brake_tau1"] == 0.35 and v["brake_tau2"] == 0.3
+    finally:
+        plant.close()
+
+
+@pytest.mark.req("PLT-013")
+def test_sedan_file_equals_the_fmu_start_values(fmu_path):
+    md = read_model_description(str(fmu_path))
+    starts = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
+    sedan = load_vehicle("sedan").parameters
+    pose = {"x0", "y0", "yaw0", "v0"}
+    assert set(sedan) == set(starts) - pose
+    assert {k: starts[k] for k in sedan} == dict(sedan)
+
+
+@pytest.mark.req("PLT-013")
+def test_every_shipped_vehicle_initializes(fmu_path):
+    assert {"sedan", "suv"} <= set(available_vehicles())
+    for name in available_vehicles():
+        plant = Plant(fmu_path, vehicle=name, v0=10.0)
+        try:
+            assert plant.vehicle_name == name
+            assert plant.outputs.vx == 10.0
+        finally:
+            plant.close()
+
+
+@pytest.mark.req("PLT-013")
+def test_unknown_vehicle_and_parameter_names_are_refused(fmu_path, tmp_path):
+    with pytest.raises(UserError, match="no_such_car"):
+        load_vehicle("no_such_car")
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "bad"\n[parameters]\nmass = 1500.0\nwheelbase = 2.8\n')
+    with pytest.raises(UserError, match=r"bad.toml.*wheelbase"):
+        Plant(fmu_path, vehicle=bad)
+    bad.write_text('name = "bad"\n[parameters]\nmass = "heavy"\n')
+    with pytest.raises(UserError, match=r"parameters.mass"):
+        load_vehicle(bad)
