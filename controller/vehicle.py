@@ -94,5 +94,4 @@ def load_vehicle(path: Path | str = DEFAULT_VEHICLE_FILE) -> VehicleConfig:
         raise ValueError(f"{path}: cannot read vehicle file ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: not valid TOML ({exc})") from None
-    data.pop("identification", None)
     return vehicle_from_dict(data, str(path))

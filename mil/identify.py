@@ -399,19 +399,21 @@ _IDENTIFIED_FIELDS = (
 
 
 def to_toml(result: Identified, plant_vehicle: str, parameters: Mapping[str, float]) -> str:
-    """The vehicle file: every VehicleConfig field, then what was identified and how."""
+    """The vehicle file: every VehicleConfig field as a flat key (so any generic config loader
+    builds it), with what was identified and how as comments."""
     values = {name: float(getattr(result.vehicle, name)) for name in _field_names()}
-    meta = {
-        "procedure": "mil.identify (see its docstring): ISO 4138 steady-state cornering, "
-        "ISO 7401 step steer, coast-down, torque and brake steps, weighing",
-        "plant_vehicle": plant_vehicle,
-        "plant_overrides": dict(parameters),
-        "identified": list(_IDENTIFIED_FIELDS),
-        "from_base_configuration": [n for n in _field_names() if n not in _IDENTIFIED_FIELDS],
-        **{k: float(v) for k, v in result.details.items()},
-    }
-    header = "# Written by `mil identify`; re-run it when the plant changes.\n"
-    return header + tomli_w.dumps({**values, "identification": meta})
+    overrides = ", ".join(f"{k} = {float(v)!r}" for k, v in parameters.items()) or "none"
+    lines = [
+        "# Written by `mil identify`; re-run it when the plant changes.",
+        "# Procedure: mil/identify.py (weighing, steering steps, coast-down, torque and brake",
+        "# steps, ISO 4138 steady-state cornering, ISO 7401 step steer).",
+        f"# Plant vehicle: {plant_vehicle}; parameter overrides: {overrides}",
+        f"# Identified: {', '.join(_IDENTIFIED_FIELDS)}",
+        "# From the base configuration (drawings, specifications): "
+        + ", ".join(n for n in _field_names() if n not in _IDENTIFIED_FIELDS),
+        *(f"# {k}: {float(v):.6g}" for k, v in result.details.items()),
+    ]
+    return "\n".join(lines) + "\n" + tomli_w.dumps(values)
 
 
 def _field_names() -> list[str]:

@@ -142,8 +142,9 @@ def test_shipped_vehicle_file_is_current(identified) -> None:
 def test_mil_identify_writes_a_loadable_file(tmp_path, fmu_path) -> None:
     out = tmp_path / "sedan.toml"
     assert mil_main(["identify", "--out", str(out), "--set", "tire_lat_stiffness_scale=0.8"]) == 0
-    data = tomllib.loads(out.read_text())
-    assert data["identification"]["plant_overrides"] == {"tire_lat_stiffness_scale": 0.8}
+    text = out.read_text()
+    assert "parameter overrides: tire_lat_stiffness_scale = 0.8" in text
+    assert set(tomllib.loads(text)) == {f.name for f in fields(VehicleConfig)}  # flat, complete
     assert load_vehicle(out).cf < 0.85 * load_vehicle().cf
 
 
