@@ -10,7 +10,7 @@ import argparse
 import importlib
 import json
 
-SECTIONS: tuple[str, ...] = ("closed_loop", "campaign", "envelope", "planner", "mpc")
+SECTIONS: tuple[str, ...] = ("closed_loop", "campaign", "envelope", "planner", "mpc", "plant")
 
 
 def run_sections(only: list[str] | None) -> dict:

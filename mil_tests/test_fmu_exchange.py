@@ -152,3 +152,14 @@ def _same(a, b) -> bool:
     return {k: v for k, v in vars(a).items() if k != "t"} == {
         k: v for k, v in vars(b).items() if k != "t"
     }
+
+
+@pytest.mark.req("FMU-001")
+def test_mil_fmu_validate_and_info(fmu_path, capsys):
+    from mil.cli import main
+
+    assert main(["fmu", "validate"]) == 0
+    assert "no problems" in capsys.readouterr().out
+    assert main(["fmu", "info"]) == 0
+    out = capsys.readouterr().out
+    assert "brake_decel_demand" in out and "steer_rate_max" in out

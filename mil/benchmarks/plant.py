@@ -1,0 +1,62 @@
+"""Bench section `plant`: the model's own cost in C and the cost of one Plant step in Python.
+
+c_realtime_factor: simulated seconds per wall second of the C benchmark program (fmu_src/bench),
+which calls the model code directly at the default 1 ms internal step in 10 ms communication
+steps (best of its repetitions, one core). wrapper_step_us: wall time of one `Plant.step` with a
+10 ms communication step, setting every input and reading every output (best of the repeats).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import time
+
+from models.fmu_build import ensure_build
+from models.plant import Plant, PlantInputs
+
+C_SECONDS, C_REPETITIONS = 20.0, 15
+STEPS, REPEATS = 2000, 5
+
+
+def _c_realtime_factor() -> float:
+    build = ensure_build()
+    result = subprocess.run(
+        [str(build.bench), str(C_SECONDS), str(C_REPETITIONS)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return float(json.loads(result.stdout)["realtime_factor"])
+
+
+def _wrapper_step_us() -> float:
+    plant = Plant(ensure_build().fmu, vehicle="sedan", v0=25.0)
+    try:
+        inputs = [
+            PlantInputs(
+                steering_wheel_angle=0.8 * math.sin(2 * math.pi * k / 300),
+                brake_decel=1.0 if k % 400 > 300 else 0.0,
+                drive_torque=300.0,
+                mu=(1.0, 1.0, 0.9, 0.9),
+            )
+            for k in range(STEPS)
+        ]
+        best = math.inf
+        for _ in range(REPEATS):
+            plant.reset(v0=25.0)
+            t0 = time.perf_counter()
+            for u in inputs:
+                plant.step(u, 0.01)
+            best = min(best, time.perf_counter() - t0)
+        return best / STEPS * 1e6
+    finally:
+        plant.close()
+
+
+def run() -> dict:
+    return {
+        "c_realtime_factor": round(_c_realtime_factor(), 1),
+        "wrapper_step_us": round(_wrapper_step_us(), 2),
+    }
