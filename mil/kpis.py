@@ -6,7 +6,9 @@ ranks last; brake and full brake are both "brake"). Tracking errors count only w
 (0 when the ego never steered). `final_gap` is to the primary actor and negative once the ego has
 passed it. Extra keys: `trigger` (the first braking, steering or pre-crash cycle with the
 thresholds it saw), `trigger_gap`, `contact` (time and actor of the first contact),
-`max_decel`, `warning_lead_time` (first warning to the first braking or steering, s).
+`max_decel`, `warning_lead_time` (first warning to the first braking or steering, s), `stop_gap`
+(the gap to the primary actor when the ego first comes to rest, below `STOPPED` m/s; None if it
+never does).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ MANEUVER_OF_MODE: dict[Mode, str] = {
 MANEUVER_RANK = ("none", "warn", "brake", "precrash", "steer", "driver")
 _MODE_OF_CODE = {code: mode for mode, code in MODE_CODES.items()}
 _ACTING = {Mode.BRAKE, Mode.FULL_BRAKE, Mode.STEER, Mode.PRECRASH}
+STOPPED = 0.05  # m/s
 
 
 def _finite_or_none(v: float) -> float | None:
@@ -67,6 +70,8 @@ def compute_kpis(scenario: Scenario, rec: Recording, wall_time: float) -> dict[s
     h = float(t[1] - t[0]) if t.size > 1 else 1.0
     speed = np.hypot(d["vx"], d["vy"])
     contact = rec.contact
+    stopped = np.flatnonzero(speed < STOPPED)
+    stop_gap = _finite_or_none(float(true_gap[stopped[0]])) if stopped.size else None
     return {
         "collision": contact is not None,
         "impact_speed": contact.impact_speed if contact is not None else 0.0,
@@ -86,6 +91,7 @@ def compute_kpis(scenario: Scenario, rec: Recording, wall_time: float) -> dict[s
         "trigger_gap": trigger["gap"] if trigger is not None else None,
         "contact": {"t": contact.t, "actor": contact.actor} if contact is not None else None,
         "max_decel": max(0.0, float(-np.min(d["ax"]))),
+        "stop_gap": stop_gap,
         "warning_lead_time": (
             float(t[acting] - t[warned])
             if acting is not None and warned is not None and warned < acting

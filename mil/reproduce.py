@@ -68,6 +68,10 @@ _WHY_FINAL = (
     "the standstill gap depends on the plant's brake dead time and build-up against the delays "
     "the profile's L_s assumes, and on the cycle at which L <= L_s switches to 7 m/s^2"
 )
+_WHY_STOP = (
+    "the paper reports only that the gap at the end of braking is greater than 0; ours is the gap "
+    "to the pedestrian when the ego first comes to rest"
+)
 _NO_LW = "the paper does not report L_w; ours for reference"
 
 
@@ -105,6 +109,7 @@ PAPER_NUMBERS: tuple[PaperNumber, ...] = (
     PaperNumber("pedestrian-low", "L_b", 67.6, "m", _WHY_PEDESTRIAN),
     PaperNumber("pedestrian-low", "L_s", 41.1, "m", _WHY_PEDESTRIAN),
     PaperNumber("pedestrian-low", "trigger_gap", 55.0, "m", _WHY_TRIGGER),
+    PaperNumber("pedestrian-low", "stop_gap", None, "m", _WHY_STOP),
     PaperNumber("oncoming", "trigger_gap", 66.7, "m", _WHY_TTC),
     PaperNumber("oncoming", "ttc_inv", 0.5, "1/s", _WHY_TTC),
     PaperNumber("oncoming", "max_lateral_error", 0.1, "m", _WHY_BOUND, True),

@@ -95,6 +95,8 @@ def test_kpis_of_a_scripted_braking_run() -> None:
     # the fake plant brakes at once: v^2/(2a) to rest; its last partial step adds < 1e-4 m
     assert k["final_gap"] == pytest.approx(60.0 - 25.0**2 / 14.0, abs=1e-4)
     assert k["min_distance"] == pytest.approx(k["final_gap"], abs=1e-9)
+    # "stopped" is below 0.05 m/s, which leaves 0.05^2 / (2 * 7) = 1.8e-4 m to roll
+    assert k["stop_gap"] == pytest.approx(k["final_gap"], abs=2e-4)
     assert k["collision"] is False and k["impact_speed"] == 0.0
     assert k["maneuver"] == "brake" and k["max_abs_ax"] == pytest.approx(7.0)
     assert k["final_speed"] == 0.0 and k["sim_time"] == pytest.approx(10.0)
@@ -112,7 +114,7 @@ def test_run_stops_at_first_contact() -> None:
     assert abs(k["contact"]["t"] - t_contact) <= 1e-3 + 1e-9
     assert k["impact_speed"] == pytest.approx(25.0)
     assert k["sim_time"] == pytest.approx(math.ceil(t_contact / 0.01 - 1e-9) * 0.01)
-    assert k["min_distance"] == 0.0 and k["maneuver"] == "none"
+    assert k["min_distance"] == 0.0 and k["maneuver"] == "none" and k["stop_gap"] is None
 
 
 class StepSteer:
