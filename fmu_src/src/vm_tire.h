@@ -14,7 +14,8 @@
 
 /* Shape function g(u) = sin(C atan(u - E (u - atan u))); odd in u. */
 static inline double vm_mf_shape(double u, double c, double e) {
-    return sin(c * atan(u - e * (u - atan(u))));
+    const double v = e == 0.0 ? u : u - e * (u - atan(u));
+    return sin(c * atan(v));
 }
 
 #if defined(__GNUC__)
