@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 from fmpy import read_model_description
 
 from controller.vehicle import VehicleConfig
 from mil.errors import UserError
-from models.plant import Plant
+from models.plant import Plant, PlantInputs
 from models.vehicle_params import available_vehicles, load_vehicle
 
 
@@ -42,6 +44,16 @@ def test_every_shipped_vehicle_initializes(fmu_path):
         try:
             assert plant.vehicle_name == name
             assert plant.outputs.vx == 10.0
+            # A harsh manoeuvre at the default internal step stays finite (stable scheme).
+            plant.reset(v0=30.0)
+            for k in range(400):
+                swa = 8.0 if k < 200 else -8.0
+                out = plant.step(
+                    PlantInputs(steering_wheel_angle=swa, brake_decel=9.0 * (k > 250)), 0.01
+                )
+                assert all(
+                    math.isfinite(x) for x in (out.x, out.y, out.yaw_rate, out.roll, *out.fz)
+                )
         finally:
             plant.close()
 

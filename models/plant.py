@@ -119,9 +119,10 @@ def _extract(fmu_path: str, mtime: float) -> str:
 
 
 def _unzipped_dir(fmu_path: Path) -> str:
-    build = ensure_build()
-    if fmu_path.resolve() == build.fmu.resolve():
-        return str(build.unzipped)
+    """The FMU's extracted folder: the build cache's own copy, or a one-time extraction."""
+    cached = fmu_path.with_suffix("")
+    if (cached / "modelDescription.xml").is_file() and cached.parent.parent.name == "fmu":
+        return str(cached)
     return _extract(str(fmu_path.resolve()), fmu_path.stat().st_mtime)
 
 
