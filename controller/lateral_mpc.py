@@ -1,10 +1,14 @@
 """Lateral path tracking: linear MPC on a dynamic bicycle model in path-error coordinates (OSQP).
 
-State x = (e1, e1', e2, e2', delta): lateral error of the centre of gravity and its rate, heading
-error and its rate, and the road-wheel angle, which follows the command u through the steering
-actuator's first-order lag (the lag is compensated because the MPC predicts it). The path's
-yaw rate v*kappa enters as a measured disturbance previewed along the horizon; the references
-of x and u are the steady-state cornering values for that curvature (curvature feedforward).
+State x = (e1, e1', e2, e2', delta): lateral error of the centre of gravity and its rate, the
+yaw's error from the path tangent and its rate, and the road-wheel angle, which follows the
+command u through the steering actuator's first-order lag (the lag is compensated because the
+MPC predicts it). The path's yaw rate v*kappa enters as a measured disturbance previewed along
+the horizon; the reference of u is the steady-state cornering steer for that curvature
+(curvature feedforward). The reference of e2 is zero (the yaw along the path, which keeps the
+heading error small at the cost of some lateral error while cornering), or a share
+`heading_slip_share` of the model's steady-state side slip (1: the centre of gravity exactly on
+the path in steady cornering).
 The continuous model is built with `control.ss`, discretised by zero-order hold with
 `control.c2d` at the prediction step; the terminal cost is the `control.dlqr` Riccati matrix.
 
@@ -42,7 +46,7 @@ class LateralMpcConfig:
     q_heading_rate: float = 50.0  # weight on e2', s^2/rad^2
     r_steer: float = 100.0  # weight on the road-wheel command's deviation from feedforward
     r_steer_step: float = 3000.0  # weight on the command's change per prediction step
-    heading_slip_share: float = 0.0  # share of the steady side slip kept in the heading reference
+    heading_slip_share: float = 0.0  # share of the model's steady side slip in the e2 reference
     rate_margin: float = 0.9  # share of the steering rate limit the MPC may use
     angle_margin: float = 0.95  # share of the road-wheel angle limit the MPC may use
     speed_min: float = 2.0  # below this the model of speed_min is used, m/s

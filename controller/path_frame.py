@@ -1,17 +1,27 @@
 """Path-error coordinates: where the ego stands relative to a Plan (arc length, errors, curvature).
 
-The plan is a polyline in the road frame; it is extended straight beyond both ends along its end
-headings so that a car that has finished the manoeuvre keeps tracking the final line.
+A Plan is sampled in time, often coarsely (the planner's 0.1 s), so it is first resampled
+through cubic splines of x(t) and y(t) to pieces of at most `MAX_PIECE` metres: the direction
+(tangent) and curvature of the centre of gravity's path come from the splines' derivatives,
+smooth across the plan's samples. The heading error is the yaw minus this direction, the
+standard path-tracking error that goes with a lateral error of the centre of gravity. The plan's
+`heading` field is not used: the planner's is the yaw of its kinematic vehicle (no rear-axle
+slip), which a real car on the same path cannot have (it differs by the rear slip angle).
+The path is extended straight beyond both ends along its end directions, so a car that has
+finished the manoeuvre keeps tracking the final line.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from controller.types import Plan
 
+MAX_PIECE = 0.25  # m, longest piece of the resampled path
 _EXTENSION = 1.0e4  # m, length of the straight extensions beyond the plan's ends
 
 
@@ -19,9 +29,9 @@ _EXTENSION = 1.0e4  # m, length of the straight extensions beyond the plan's end
 class PathPoint:
     """The ego's projection onto the path."""
 
-    s: float  # arc length along the (extended) path, m
+    s: float  # arc length along the path (0 at the plan's first sample), m
     lateral_error: float  # CG minus path, normal to the path, left positive, m
-    heading: float  # path heading at the projection, rad
+    heading: float  # direction of the path (its tangent) at the projection, rad
     curvature: float  # path curvature at the projection, 1/m
 
 
@@ -29,40 +39,48 @@ class PathFrame:
     """Projects points onto one Plan's path and looks up its curvature along the arc length."""
 
     def __init__(self, plan: Plan) -> None:
+        t = np.asarray(plan.t, dtype=float)
         x = np.asarray(plan.x, dtype=float)
         y = np.asarray(plan.y, dtype=float)
-        heading = np.asarray(plan.heading, dtype=float)
-        curvature = np.asarray(plan.curvature, dtype=float)
-        n = x.size
-        if n < 2 or not (y.size == heading.size == curvature.size == n):
+        n = t.size
+        if n < 2 or x.size != n or y.size != n:
             raise ValueError(
-                f"Plan: x, y, heading and curvature need the same length >= 2, got "
-                f"{x.size}, {y.size}, {heading.size}, {curvature.size}"
+                f"Plan: t, x and y need the same length >= 2, got {t.size}, {x.size}, {y.size}"
             )
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.isfinite(heading))):
-            raise ValueError("Plan: x, y and heading must be finite")
-        if not np.all(np.isfinite(curvature)):
-            raise ValueError("Plan: curvature must be finite")
-        h0, h1 = heading[0], heading[-1]
+        if not all(np.all(np.isfinite(a)) for a in (t, x, y)):
+            raise ValueError("Plan: t, x and y must be finite")
+        if np.any(np.diff(t) <= 0.0):
+            raise ValueError("Plan: t must increase strictly")
+        chord = float(np.sum(np.hypot(np.diff(x), np.diff(y))))
+        if chord <= 0.0:
+            raise ValueError("Plan: the path has no length")
+        fine = np.linspace(t[0], t[-1], max(n, int(math.ceil(1.2 * chord / MAX_PIECE)) + 1))
+        sx, sy = CubicSpline(t, x), CubicSpline(t, y)
+        px, py = sx(fine), sy(fine)
+        dx, dy = sx(fine, 1), sy(fine, 1)
+        ddx, ddy = sx(fine, 2), sy(fine, 2)
+        speed = np.hypot(dx, dy)
+        if np.any(speed <= 0.0):
+            raise ValueError("Plan: the path stops (zero speed along it)")
+        tangent = np.unwrap(np.arctan2(dy, dx))
+        curvature = (dx * ddy - dy * ddx) / speed**3
+        t0, t1 = tangent[0], tangent[-1]
         self._x = np.concatenate(
-            ([x[0] - _EXTENSION * np.cos(h0)], x, [x[-1] + _EXTENSION * np.cos(h1)])
+            ([px[0] - _EXTENSION * np.cos(t0)], px, [px[-1] + _EXTENSION * np.cos(t1)])
         )
         self._y = np.concatenate(
-            ([y[0] - _EXTENSION * np.sin(h0)], y, [y[-1] + _EXTENSION * np.sin(h1)])
+            ([py[0] - _EXTENSION * np.sin(t0)], py, [py[-1] + _EXTENSION * np.sin(t1)])
         )
-        self._heading = np.unwrap(np.concatenate(([h0], heading, [h1])))
+        self._tangent = np.concatenate(([t0], tangent, [t1]))
         self._curvature = np.concatenate(([0.0], curvature, [0.0]))
         self._dx = np.diff(self._x)
         self._dy = np.diff(self._y)
-        seg_len2 = self._dx**2 + self._dy**2
-        if np.any(seg_len2 <= 0.0):
-            raise ValueError("Plan: consecutive samples must not coincide")
-        self._seg_len2 = seg_len2
-        self._s = np.concatenate(([0.0], np.cumsum(np.sqrt(seg_len2)))) - _EXTENSION
-        # the extension segments get no curvature ramp: the end values hold up to the plan's ends
-        self._s_curv = self._s.copy()
-        self._s_curv[0] = self._s[1] - 1e-9
-        self._s_curv[-1] = self._s[-2] + 1e-9
+        self._seg_len2 = self._dx**2 + self._dy**2
+        self._s = np.concatenate(([0.0], np.cumsum(np.sqrt(self._seg_len2)))) - _EXTENSION
+        # beyond the plan's ends the curvature is zero
+        self._s_inner = self._s.copy()
+        self._s_inner[0] = self._s[1] - 1e-9
+        self._s_inner[-1] = self._s[-2] + 1e-9
 
     def project(self, x: float, y: float) -> PathPoint:
         """The nearest point of the path to (x, y)."""
@@ -76,12 +94,11 @@ class PathFrame:
         seg_len = float(np.sqrt(self._seg_len2[i]))
         cross = (self._dx[i] * py[i] - self._dy[i] * px[i]) / seg_len
         s = float(self._s[i] + ti * seg_len)
-        heading = float(self._heading[i] + ti * (self._heading[i + 1] - self._heading[i]))
+        heading = float(self._tangent[i] + ti * (self._tangent[i + 1] - self._tangent[i]))
         return PathPoint(
-            s=s, lateral_error=float(cross), heading=heading, curvature=self.curvature(s)
+            s=s, lateral_error=float(cross), heading=heading, curvature=float(self.curvature(s))
         )
 
-    def curvature(self, s: float | np.ndarray) -> float | np.ndarray:
+    def curvature(self, s: np.ndarray | float) -> np.ndarray:
         """Path curvature at arc length(s) s; zero beyond the plan's ends."""
-        value = np.interp(s, self._s_curv, self._curvature, left=0.0, right=0.0)
-        return float(value) if np.ndim(value) == 0 else value
+        return np.interp(s, self._s_inner, self._curvature, left=0.0, right=0.0)

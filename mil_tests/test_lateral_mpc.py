@@ -213,7 +213,7 @@ def test_bad_config_is_refused_by_name(field: str, value: float, message: str) -
 @pytest.mark.req("CA-CTL-012")
 def test_bad_plan_is_refused() -> None:
     plan = lane_change_plan(speed=25.0, width=3.5, ay_peak=3.0, x0=0.0).plan
-    short = replace(plan, curvature=plan.curvature[:-1])
+    short = replace(plan, y=plan.y[:-1])
     mpc = LateralMpc(LateralMpcConfig(), VEHICLE)
     with pytest.raises(ValueError, match="same length"):
         mpc.step(_car().ego(), short)
