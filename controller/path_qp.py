@@ -29,6 +29,9 @@ import osqp
 import scipy.sparse as sp
 
 N_STATES = 4  # y, v_y, a_y, j_y
+# A solution may exceed its bounds by this much (physical units) when polishing fails and the
+# solve ends at OSQP's tolerance; beyond it the solve counts as failed.
+BOUND_TOLERANCE = 1e-3
 
 
 @dataclass(frozen=True)
@@ -87,8 +90,8 @@ class LateralPathQP:
         self._settings = dict(
             eps_abs=eps,
             eps_rel=eps,
-            eps_prim_inf=1e-7,
-            eps_dual_inf=1e-7,
+            eps_prim_inf=1e-5,
+            eps_dual_inf=1e-5,
             max_iter=max_iter,
             polishing=True,
             polish_refine_iter=5,
@@ -165,13 +168,13 @@ class LateralPathQP:
         self._solver.update_settings(rho=self._settings["rho"])
         dual = np.zeros(self._n_dyn + self.size) if seed_dual is None else seed_dual
         self._solver.warm_start(x=(seed / self.unit).ravel(), y=dual)
-        res = self._solver.solve()
+        res = self._solver.solve(raise_error=False)
         iterations = int(res.info.iter)
         solved = res.info.status_val == osqp.SolverStatus.OSQP_SOLVED
         if solved and res.info.status_polish != 1:
             # polishing did not find the active set: go on from this iterate, tighter
             self._solver.update_settings(eps_abs=self._eps_fallback, eps_rel=self._eps_fallback)
-            res = self._solver.solve()
+            res = self._solver.solve(raise_error=False)
             self._solver.update_settings(eps_abs=self._eps, eps_rel=self._eps)
             iterations += int(res.info.iter)
             solved = res.info.status_val == osqp.SolverStatus.OSQP_SOLVED
@@ -179,6 +182,9 @@ class LateralPathQP:
         if not solved:
             return self._failure(status, iterations)
         states = res.x.reshape(self.n, N_STATES) * self.unit
+        violation = float(np.max(np.maximum(lower - states, states - upper)))
+        if violation > BOUND_TOLERANCE:
+            return self._failure(f"inaccurate (bounds violated by {violation:.1e})", iterations)
         return QPSolution(
             solved=True,
             status=status,
