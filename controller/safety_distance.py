@@ -10,14 +10,17 @@ front bumper to the obstacle's near face:
 - ``L_s`` the least distance at which braking at ``a_max`` still avoids the obstacle.
 
 `stationary_form`, `moving_form` and `braking_form` are the printed rows of Table 1, unchanged.
-`safety_distances` is what the decision uses; it adds two physical guards the printed rows lack
-(each is a no-op in the regime the paper derives them for):
+`safety_distances` is what the decision uses; it adds three physical corrections the printed
+rows lack (each is a no-op in the regime the paper derives them for):
 
 - the closing part never goes below zero: an obstacle faster than the ego needs only ``D_safe``
   (the printed moving row would go negative, and ``L_b < L_s``);
 - a braking obstacle needs at least what the same obstacle at constant speed needs: the printed
   braking row compares only the two stopping points, and for a gently braking obstacle the
-  closest approach happens earlier, when the speeds match (the moving row).
+  closest approach happens earlier, when the speeds match (the moving row);
+- the printed rows assume the brake is not yet applied; when the ego already decelerates, the
+  brake delays cost less distance (`ego_travel`). Without this, braking at ``a_min`` that is
+  under way looks like a late start, full braking comes early and the car stops far short.
 
 Table 3, front-car row (ego 25 m/s, lead 16.7 m/s braking at 7 m/s^2, ``a_min = 4``,
 ``a_max = 7``, ``tau1 = 0.35 s``, ``tau2 = 0.3 s``): ``L_b = 75.72 m`` (paper 75.7),
@@ -161,6 +164,50 @@ def braking_form(
     return SafetyDistances(L_w=L_b + timing.t_driver * v_ego, L_b=L_b, L_s=L_s)
 
 
+def ego_travel(
+    v_ego: float, v_end: float, a: float, timing: BrakeTiming, a_ego: float = 0.0
+) -> float:
+    """Distance the ego covers until its speed is ``v_end``, braking at ``a`` after the delays.
+
+    While the brake request takes effect (``tau1 + tau2/2``, eq. 1's equivalent dead time) the
+    ego keeps decelerating at ``a_ego`` (its current deceleration, capped at ``a``). With
+    ``a_ego = 0`` this is eq. 1.
+    """
+    _check_speed("v_ego", v_ego)
+    _check_speed("v_end", v_end)
+    _check_decel("a", a)
+    if not math.isfinite(a_ego) or a_ego < 0.0:
+        raise ValueError(f"a_ego must be a finite deceleration >= 0 m/s^2, got {a_ego!r}")
+    delay = timing.tau1 + timing.tau2 / 2.0
+    a_cur = min(a_ego, a)
+    if a_cur == 0.0:
+        return delay * v_ego + (v_ego**2 - v_end**2) / (2.0 * a)
+    v1 = v_ego - a_cur * delay
+    if v1 <= v_end:
+        return (v_ego**2 - v_end**2) / (2.0 * a_cur)
+    return v_ego * delay - 0.5 * a_cur * delay**2 + (v1**2 - v_end**2) / (2.0 * a)
+
+
+def _braking_credit(
+    form: SafetyDistances,
+    v_ego: float,
+    v_end: float,
+    a_min: float,
+    a_max: float,
+    timing: BrakeTiming,
+    a_ego: float,
+) -> SafetyDistances:
+    """Shorten a row by the distance a brake already applied saves (nothing when not braking)."""
+    if a_ego == 0.0 or v_end >= v_ego:
+        return form
+
+    def credit(a: float) -> float:
+        return ego_travel(v_ego, v_end, a, timing, a_ego) - ego_travel(v_ego, v_end, a, timing)
+
+    L_b = form.L_b + credit(a_min)
+    return SafetyDistances(L_w=L_b + timing.t_driver * v_ego, L_b=L_b, L_s=form.L_s + credit(a_max))
+
+
 def _floor_closing(form: SafetyDistances, v_ego: float, timing: BrakeTiming) -> SafetyDistances:
     """Clamp the closing part (everything but ``D_safe`` and the driver term) at zero."""
     ds = d_safe(v_ego)
@@ -177,6 +224,7 @@ def safety_distances(
     a_min: float,
     a_max: float,
     timing: BrakeTiming,
+    a_ego: float = 0.0,
 ) -> SafetyDistances:
     """``L_w``, ``L_b``, ``L_s`` for an obstacle ahead, by its motion class.
 
@@ -185,24 +233,33 @@ def safety_distances(
     obstacles row 2 with their along-lane speed (a crossing pedestrian is stationary along the
     lane); braking obstacles row 3, never below row 2 (see the module docstring). Oncoming
     obstacles have no safety distance: their risk is `ttc_inverse`.
+
+    ``a_ego`` is the ego's current deceleration (>= 0). The printed rows assume the brake is not
+    applied yet; once the ego brakes, the delay terms cost less (see `ego_travel`), so braking
+    at ``a_min`` that is already under way is not mistaken for a late start. With ``a_ego = 0``
+    the rows are unchanged.
     """
     if motion is MotionClass.ONCOMING:
         raise ValueError("oncoming obstacles have no safety distance; use ttc_inverse")
     v_along = max(v_obj, 0.0)
+
+    def credited(form: SafetyDistances, v_end: float) -> SafetyDistances:
+        return _braking_credit(form, v_ego, v_end, a_min, a_max, timing, a_ego)
+
     if motion is MotionClass.STATIONARY:
-        form = stationary_form(v_ego, a_min, a_max, timing)
+        form = credited(stationary_form(v_ego, a_min, a_max, timing), 0.0)
     elif motion is MotionClass.EMERGENCY_BRAKING:
         if not a_obj < 0.0:
             raise ValueError(f"a braking obstacle needs a_obj < 0, got {a_obj!r}")
         rows = (
-            braking_form(v_ego, v_along, -a_obj, a_min, a_max, timing),
-            moving_form(v_ego, v_along, a_min, a_max, timing),
+            credited(braking_form(v_ego, v_along, -a_obj, a_min, a_max, timing), 0.0),
+            credited(moving_form(v_ego, v_along, a_min, a_max, timing), v_along),
         )
         form = SafetyDistances(
             L_w=max(r.L_w for r in rows), L_b=max(r.L_b for r in rows), L_s=max(r.L_s for r in rows)
         )
     else:
-        form = moving_form(v_ego, v_along, a_min, a_max, timing)
+        form = credited(moving_form(v_ego, v_along, a_min, a_max, timing), v_along)
     return _floor_closing(form, v_ego, timing)
 
 

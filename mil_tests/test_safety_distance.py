@@ -16,6 +16,7 @@ from controller.safety_distance import (
     braking_form,
     d_safe,
     decel_limits,
+    ego_travel,
     moving_form,
     safety_distances,
     stationary_form,
@@ -283,3 +284,43 @@ def test_ttc_inverse_oncoming_paper_check():
 def test_bad_input_names_the_argument(call, word):
     with pytest.raises(ValueError, match=word):
         call()
+
+
+def brute_force_travel(v, v_end, a_cur, a, delay, dt=1e-3):
+    """Step the ego's speed: deceleration a_cur (capped at a) during the delay, then a, until
+    the speed has fallen to v_end (the last step cut where it gets there)."""
+    distance, t = 0.0, 0.0
+    while True:
+        decel = min(a_cur, a) if t < delay else a
+        v_next = v - decel * dt
+        if v_next <= v_end:
+            return distance + (v**2 - v_end**2) / (2 * decel) if decel > 0 else distance
+        distance += 0.5 * (v + v_next) * dt
+        v, t = v_next, t + dt
+
+
+@pytest.mark.req("CA-SD-010")
+@settings(max_examples=60, deadline=None)
+@given(
+    v=st.floats(1.0, 40.0),
+    v_end=speeds,
+    a_cur=st.floats(0.0, 10.0),
+    a=decels,
+    tau1=delays,
+    tau2=delays,
+)
+def test_ego_travel_with_brake_already_applied_matches_integration(v, v_end, a_cur, a, tau1, tau2):
+    v_end = min(v_end, 0.9 * v)
+    timing = BrakeTiming(tau1, tau2, 1.0)
+    expected = brute_force_travel(v, v_end, a_cur, a, tau1 + tau2 / 2)
+    assert ego_travel(v, v_end, a, timing, a_cur) == pytest.approx(expected, rel=2e-3, abs=5e-3)
+
+
+@pytest.mark.req("CA-SD-010")
+def test_braking_under_way_leaves_no_delay_term():
+    """Already braking at a_min: L_b is the pure stopping distance plus D_safe."""
+    timing = DecisionConfig().timing
+    d = safety_distances(MotionClass.STATIONARY, 20.0, 0.0, 0.0, 4.0, 7.0, timing, a_ego=4.0)
+    assert d.L_b == pytest.approx(400.0 / 8.0 + d_safe(20.0))
+    fresh = safety_distances(MotionClass.STATIONARY, 20.0, 0.0, 0.0, 4.0, 7.0, timing)
+    assert d.L_s < fresh.L_s and d.L_w >= d.L_b >= d.L_s
