@@ -1,0 +1,358 @@
+"""The multi-level decision (paper section 2.2, Fig. 6): risk levels and the mode state machine.
+
+Risk of each threat, recomputed every cycle from the current speeds:
+
+- obstacles in the ego lane moving with it, stationary, braking or crossing, by the gap ``L``
+  against the safety distances: ``L > L_w`` none, ``L_b < L <= L_w`` warning,
+  ``L_s < L <= L_b`` braking, ``L <= L_s`` critical;
+- oncoming obstacles by ``TTC^-1`` (eq. 5): above ``ttc_inv_warning`` warning, at or above
+  ``ttc_inv_steer`` critical.
+
+Modes: normal and warning drive on; braking risk brakes at ``a_min``; critical risk found while
+braking brakes at ``a_max`` to standstill; critical risk found while not braking asks the planner
+for an evasive path and steers along it, or brakes at ``a_max`` (pre-crash) when there is none.
+Braking and steering start at once. De-escalation needs the risk to stay below the mode's level
+for `hold_time`, measured with thresholds widened by the hysteresis, and a warning waits until
+normal driving has lasted `hold_time`, so a noisy target cannot make the mode chatter. Once
+braking, the system brakes to standstill unless the threat itself goes away (it leaves the
+corridor or the ego no longer closes on it), and a car braked to a stop is held there until the
+driver takes over. A finished lane change returns to normal driving. A driver input beyond its
+threshold hands control back in any mode, and the system stays out until the driver has let go
+and the risk has cleared.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, fields
+from enum import IntEnum
+
+from controller.safety_distance import (
+    BrakeTiming,
+    SafetyDistances,
+    decel_limits,
+    safety_distances,
+    ttc_inverse,
+)
+from controller.types import DriverInput, Mode, MotionClass, PlanResult, Target
+
+
+@dataclass(frozen=True)
+class DecisionConfig:
+    """Safety distances, target selection and mode logic. Defaults are the `paper` profile."""
+
+    # safety distances (paper section 2.1)
+    a_min: float = 4.0  # m/s^2, emergency braking deceleration before the friction cap (eq. 4)
+    a_max: float = 7.0  # m/s^2, full braking deceleration before the friction cap (eq. 4)
+    tau1: float = 0.35  # s, brake dead time (eq. 1); the plant's brake uses the same
+    tau2: float = 0.3  # s, brake build-up time (eq. 1); the plant's brake uses the same
+    t_driver: float = 1.2  # s, driver reaction to a warning (L_w); surveys give 1.0-1.5 s
+    ttc_inv_warning: float = 0.3  # 1/s, oncoming: warning above this (eq. 5)
+    ttc_inv_steer: float = 0.5  # 1/s, oncoming: emergency steering at or above this
+    # target selection
+    horizon: float = 5.0  # s, prediction horizon of the corridor check
+    horizon_step: float = 0.05  # s, sampling of that prediction
+    corridor_margin: float = 0.3  # m, added to each side of the ego's half width
+    conflict_time_margin: float = 0.5  # s, lateral positions swept either side of a meeting
+    closing_speed_min: float = 0.5  # m/s, an in-lane target is a threat when closing faster
+    accel_horizon: float = 1.0  # s, how long a non-braking acceleration is extrapolated
+    stationary_speed: float = 0.5  # m/s, slower along the road is stationary
+    oncoming_speed: float = 1.0  # m/s, faster against the ego is oncoming
+    crossing_speed: float = 0.5  # m/s, lateral speed (dominating) that makes a crossing target
+    emergency_decel: float = 2.0  # m/s^2, deceleration estimate that makes emergency braking
+    emergency_decel_exit: float = 1.0  # m/s^2, emergency braking ends below this deceleration
+    # mode machine
+    hold_time: float = 0.5  # s, a lower risk must last this long before a mode de-escalates
+    hysteresis_distance: float = 1.0  # m, release only with the gap this much beyond a threshold
+    hysteresis_ttc_inv: float = 0.05  # 1/s, release only with TTC^-1 this much below a threshold
+    override_steer_torque: float = 3.0  # N m, driver steering torque that overrides
+    override_brake_pedal: float = 0.1  # 0..1, driver brake pedal that overrides
+    override_accel_pedal: float = 0.1  # 0..1, driver accelerator pedal that overrides
+    standstill_speed: float = 0.1  # m/s, below this a braked car is held
+    hold_decel: float = 3.0  # m/s^2, brake demand that holds the car at standstill
+    # steering and lane keeping
+    replan_period: float = 0.1  # s, the planner is asked again this often while steering
+    steer_decel: float = 0.0  # m/s^2, braking while steering (within the friction share left)
+    lane_change_tol_y: float = 0.2  # m, lane change done within this of the plan's end
+    lane_change_tol_yaw: float = 0.02  # rad, and with the heading this close to the plan's end
+    lane_keep_horizon: float = 3.0  # s, length of the lane-keeping reference
+    lane_keep_step: float = 0.05  # s, its sampling
+    lateral_min_speed: float = 1.0  # m/s, below this the steering wheel is held, not tracked
+
+    def __post_init__(self) -> None:
+        nonnegative = {
+            "tau1",
+            "tau2",
+            "t_driver",
+            "conflict_time_margin",
+            "closing_speed_min",
+            "accel_horizon",
+            "hold_time",
+            "hysteresis_distance",
+            "hysteresis_ttc_inv",
+            "steer_decel",
+            "lateral_min_speed",
+        }
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, float | int):
+                raise ValueError(f"DecisionConfig.{f.name} must be a number, got {value!r}")
+            if not math.isfinite(value):
+                raise ValueError(f"DecisionConfig.{f.name} must be finite, got {value!r}")
+            if f.name in nonnegative:
+                if value < 0.0:
+                    raise ValueError(f"DecisionConfig.{f.name} must be >= 0, got {value!r}")
+            elif value <= 0.0:
+                raise ValueError(f"DecisionConfig.{f.name} must be > 0, got {value!r}")
+        if self.a_min > self.a_max:
+            raise ValueError(f"DecisionConfig: a_min ({self.a_min}) exceeds a_max ({self.a_max})")
+        if self.ttc_inv_warning >= self.ttc_inv_steer:
+            raise ValueError(
+                f"DecisionConfig: ttc_inv_warning ({self.ttc_inv_warning}) must be below "
+                f"ttc_inv_steer ({self.ttc_inv_steer})"
+            )
+        if self.emergency_decel_exit > self.emergency_decel:
+            raise ValueError(
+                f"DecisionConfig: emergency_decel_exit ({self.emergency_decel_exit}) exceeds "
+                f"emergency_decel ({self.emergency_decel})"
+            )
+        if self.horizon_step > self.horizon or self.lane_keep_step > self.lane_keep_horizon:
+            raise ValueError("DecisionConfig: a sampling step exceeds its horizon")
+
+    @property
+    def timing(self) -> BrakeTiming:
+        return BrakeTiming(tau1=self.tau1, tau2=self.tau2, t_driver=self.t_driver)
+
+
+class RiskLevel(IntEnum):
+    NONE = 0
+    WARNING = 1
+    BRAKE = 2
+    CRITICAL = 3
+
+
+@dataclass(frozen=True)
+class TargetRisk:
+    """The risk one threat poses this cycle."""
+
+    target: Target
+    level: RiskLevel  # with the nominal thresholds
+    release_level: RiskLevel  # with the thresholds widened by the hysteresis
+    distances: SafetyDistances | None  # None for an oncoming target
+    ttc_inv: float
+    reason: str
+
+
+@dataclass(frozen=True)
+class RiskAssessment:
+    """The worst risk over all threats, and the friction-limited decelerations used."""
+
+    worst: TargetRisk | None
+    release_level: RiskLevel  # worst over all threats, hysteresis applied
+    a_min: float
+    a_max: float
+
+    @property
+    def level(self) -> RiskLevel:
+        return self.worst.level if self.worst is not None else RiskLevel.NONE
+
+
+def _gap_level(gap: float, d: SafetyDistances) -> RiskLevel:
+    if gap <= d.L_s:
+        return RiskLevel.CRITICAL
+    if gap <= d.L_b:
+        return RiskLevel.BRAKE
+    if gap <= d.L_w:
+        return RiskLevel.WARNING
+    return RiskLevel.NONE
+
+
+def _ttc_level(ttc_inv: float, cfg: DecisionConfig) -> RiskLevel:
+    if ttc_inv >= cfg.ttc_inv_steer:
+        return RiskLevel.CRITICAL
+    if ttc_inv > cfg.ttc_inv_warning:
+        return RiskLevel.WARNING
+    return RiskLevel.NONE
+
+
+def target_risk(
+    target: Target,
+    v_ego: float,
+    a_min: float,
+    a_max: float,
+    cfg: DecisionConfig,
+    a_ego: float = 0.0,
+) -> TargetRisk:
+    """Risk level of one threat by its motion class (Table 1 distances or eq. 5).
+
+    ``a_ego`` is the ego's current deceleration (>= 0), which shortens the safety distances
+    once the brake acts (`controller.safety_distance.safety_distances`).
+    """
+    v_ego = max(v_ego, 0.0)
+    ttc_inv = ttc_inverse(v_ego, target.vx, target.gap)
+    if target.motion is MotionClass.ONCOMING:
+        level = _ttc_level(ttc_inv, cfg)
+        release = _ttc_level(ttc_inv + cfg.hysteresis_ttc_inv, cfg)
+        reason = (
+            f"oncoming target {target.track_id}: TTC^-1 {ttc_inv:.3f} 1/s "
+            f"(warning > {cfg.ttc_inv_warning}, steer >= {cfg.ttc_inv_steer})"
+        )
+        return TargetRisk(target, level, release, None, ttc_inv, reason)
+    d = safety_distances(
+        target.motion, v_ego, target.vx, target.ax, a_min, a_max, cfg.timing, max(a_ego, 0.0)
+    )
+    level = _gap_level(target.gap, d)
+    release = _gap_level(target.gap - cfg.hysteresis_distance, d)
+    reason = (
+        f"{target.motion.value} target {target.track_id}: L {target.gap:.1f} m "
+        f"(L_w {d.L_w:.1f}, L_b {d.L_b:.1f}, L_s {d.L_s:.1f} m)"
+    )
+    return TargetRisk(target, level, release, d, ttc_inv, reason)
+
+
+def assess_risk(
+    threats: Sequence[Target], v_ego: float, mu: float, cfg: DecisionConfig, a_ego: float = 0.0
+) -> RiskAssessment:
+    """The worst threat (highest level, then smallest gap) with friction-limited decelerations."""
+    a_min, a_max = decel_limits(mu, cfg.a_min, cfg.a_max)
+    risks = [target_risk(t, v_ego, a_min, a_max, cfg, a_ego) for t in threats]
+    worst = min(risks, key=lambda r: (-r.level, r.target.gap), default=None)
+    release = max((r.release_level for r in risks), default=RiskLevel.NONE)
+    return RiskAssessment(worst=worst, release_level=release, a_min=a_min, a_max=a_max)
+
+
+def driver_override(driver: DriverInput, cfg: DecisionConfig) -> str | None:
+    """Why the driver overrides (the input beyond its threshold), or None."""
+    if abs(driver.steer_torque) > cfg.override_steer_torque:
+        return f"driver steering torque {driver.steer_torque:.1f} N m"
+    if driver.brake_pedal > cfg.override_brake_pedal:
+        return f"driver brake pedal {driver.brake_pedal:.2f}"
+    if driver.accel_pedal > cfg.override_accel_pedal:
+        return f"driver accelerator pedal {driver.accel_pedal:.2f}"
+    return None
+
+
+@dataclass(frozen=True)
+class ModeDecision:
+    mode: Mode
+    reason: str
+    standstill_hold: bool  # the car is held at standstill by the brake
+    plan_result: PlanResult | None  # the planner's answer when it was asked this cycle
+
+
+_BRAKING = (Mode.BRAKE, Mode.FULL_BRAKE, Mode.PRECRASH)
+
+
+class DecisionStateMachine:
+    """Mode transitions of Fig. 6 with hold time, hysteresis, standstill hold and override."""
+
+    def __init__(self, config: DecisionConfig) -> None:
+        self._cfg = config
+        self.reset()
+
+    def reset(self) -> None:
+        self._mode = Mode.NORMAL
+        self._since = -math.inf  # time the current mode was entered
+        self._release_since: float | None = None
+        self._hold = False
+
+    @property
+    def mode(self) -> Mode:
+        return self._mode
+
+    @property
+    def holding(self) -> bool:
+        """Whether the car is held at standstill."""
+        return self._hold
+
+    def step(
+        self,
+        t: float,
+        risk: RiskAssessment,
+        driver: DriverInput,
+        v_ego: float,
+        steer_done: bool,
+        request_plan: Callable[[], PlanResult],
+    ) -> ModeDecision:
+        """The mode for this cycle; ``request_plan`` is called only when steering is needed."""
+        override = driver_override(driver, self._cfg)
+        if override is not None and self._mode is not Mode.DRIVER:
+            return self._enter(t, Mode.DRIVER, f"{override}: control handed back")
+        mode = self._mode
+        if mode is Mode.DRIVER:
+            if override is None and self._released(t, risk.release_level is RiskLevel.NONE):
+                return self._enter(t, Mode.NORMAL, "driver let go and risk cleared")
+            return self._stay(override or "waiting for the risk to clear")
+        if mode is Mode.STEER:
+            if steer_done:
+                return self._enter(t, Mode.NORMAL, "lane change complete")
+            return self._stay("following the evasive path")
+        if mode in _BRAKING:
+            return self._braking(t, risk, v_ego)
+        return self._driving(t, risk, request_plan)
+
+    def _braking(self, t: float, risk: RiskAssessment, v_ego: float) -> ModeDecision:
+        if self._hold or v_ego < self._cfg.standstill_speed:
+            self._hold = True
+            return self._stay("standstill hold until the driver takes over")
+        if self._mode is Mode.BRAKE and risk.level is RiskLevel.CRITICAL:
+            return self._enter(t, Mode.FULL_BRAKE, f"{risk.worst.reason}: L <= L_s while braking")
+        if self._released(t, risk.worst is None):
+            return self._enter(t, Mode.NORMAL, "no threat left")
+        return self._stay(risk.worst.reason if risk.worst is not None else "threat gone, holding")
+
+    def _driving(
+        self, t: float, risk: RiskAssessment, request_plan: Callable[[], PlanResult]
+    ) -> ModeDecision:
+        level = risk.level
+        if level is RiskLevel.CRITICAL:
+            result = request_plan()
+            if result.feasible:
+                return self._enter(t, Mode.STEER, f"{risk.worst.reason}: evasive path", result)
+            return self._enter(
+                t, Mode.PRECRASH, f"{risk.worst.reason}: no evasive path ({result.reason})", result
+            )
+        if level is RiskLevel.BRAKE:
+            return self._enter(t, Mode.BRAKE, f"{risk.worst.reason}: L <= L_b")
+        if level is RiskLevel.WARNING:
+            return self._warn(t, risk.worst.reason)
+        if self._mode is Mode.WARNING:
+            if self._released(t, risk.release_level is RiskLevel.NONE):
+                return self._enter(t, Mode.NORMAL, "risk cleared")
+            return self._stay("warning held")
+        return self._stay("no threat" if risk.worst is None else risk.worst.reason)
+
+    def _warn(self, t: float, reason: str) -> ModeDecision:
+        """Warn, unless normal driving has just resumed (a warning alone waits the hold time)."""
+        self._release_since = None
+        if self._mode is Mode.WARNING:
+            return self._stay(reason)
+        if t - self._since < self._cfg.hold_time:
+            return self._stay(f"{reason}: warning held back, normal driving resumed < hold time")
+        return self._enter(t, Mode.WARNING, reason)
+
+    def _released(self, t: float, clear: bool) -> bool:
+        """Whether the release condition has held for the hold time, in a mode that has too."""
+        if not clear:
+            self._release_since = None
+            return False
+        if self._release_since is None:
+            self._release_since = t
+        return t - self._release_since >= self._cfg.hold_time and t - self._since >= (
+            self._cfg.hold_time
+        )
+
+    def _enter(
+        self, t: float, mode: Mode, reason: str, result: PlanResult | None = None
+    ) -> ModeDecision:
+        self._mode = mode
+        self._since = t
+        self._release_since = None
+        self._hold = False
+        return ModeDecision(mode=mode, reason=reason, standstill_hold=False, plan_result=result)
+
+    def _stay(self, reason: str) -> ModeDecision:
+        return ModeDecision(
+            mode=self._mode, reason=reason, standstill_hold=self._hold, plan_result=None
+        )
