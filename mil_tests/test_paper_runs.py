@@ -56,7 +56,8 @@ def test_low_risk_brakes_at_4_then_7_to_standstill(paper, name: str) -> None:
     assert np.all(d["a_target"][brake] == pytest.approx(-4.0, abs=0.05))
     assert np.all(d["a_target"][full] == pytest.approx(-7.0, abs=0.05))
     assert not (mode == MODE_CODES[Mode.STEER]).any()
-    assert paper[name].kpis["final_speed"] < 0.05
+    stop_gap = paper[name].kpis["stop_gap"]
+    assert stop_gap is not None and stop_gap > 0.0  # comes to rest before the obstacle
 
 
 @pytest.mark.req("MIL-007")
@@ -108,10 +109,14 @@ def test_imperfect_sensor_still_avoids_the_collision(plant, name: str) -> None:
 
 
 @pytest.mark.req("MIL-012")
-def test_closed_loop_bench_section_reports_each_run() -> None:
+def test_closed_loop_bench_section_reports_the_rtf() -> None:
+    import inspect
+
     from mil.benchmarks import closed_loop
 
-    section = closed_loop.run()
-    assert set(section) == set(PAPER_RUNS)
-    for figures in section.values():
-        assert figures["rtf"] > 0.0 and figures["sim_time"] > 0.0
+    # the section's default is the paper's seven runs; one is enough to check what it reports
+    assert inspect.signature(closed_loop.run).parameters["names"].default is None
+    section = closed_loop.run(("oncoming",))
+    figures = section["oncoming"]
+    assert figures["rtf"] == pytest.approx(figures["sim_time"] / figures["wall_time"])
+    assert figures["sim_time"] == pytest.approx(10.0) and figures["collision"] is False

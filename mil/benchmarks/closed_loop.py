@@ -10,17 +10,17 @@ from __future__ import annotations
 from typing import Any
 
 
-def run() -> dict[str, Any]:
-    from models.fmu_build import ensure_fmu
-    from models.plant import Plant
-
+def run(names: tuple[str, ...] | None = None) -> dict[str, Any]:
+    """{scenario: {rtf, sim_time, wall_time, collision}} for `names` (default: the paper runs)."""
     from mil.reproduce import PAPER_RUNS
     from mil.runner import run_scenario
     from mil.scenario import load_scenario
+    from models.fmu_build import ensure_fmu
+    from models.plant import Plant
 
     plant = Plant(ensure_fmu(), vehicle="sedan")
     out: dict[str, Any] = {}
-    for name in PAPER_RUNS:
+    for name in names or PAPER_RUNS:
         k = run_scenario(load_scenario(name), plant=plant, plots=False).kpis
         out[name] = {
             "rtf": k["sim_time"] / k["wall_time"],
