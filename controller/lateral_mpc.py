@@ -20,6 +20,7 @@ warm-started from the previous solution shifted by one controller period.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -109,6 +110,10 @@ class _BandModel:
     x_ss: np.ndarray  # (5,) steady-state state per unit of path yaw rate
     u_ss: float  # steady-state road-wheel command per unit of path yaw rate
 
+    def __post_init__(self) -> None:
+        for value in (self.hessian, self.gx, self.gd, self.gain, self.x_ss):
+            value.setflags(write=False)  # shared between controllers through the cache
+
 
 def error_dynamics(vehicle: VehicleConfig, speed: float) -> control.StateSpace:
     """Continuous path-error bicycle model at a speed: inputs (u, v*kappa), outputs the state."""
@@ -146,6 +151,68 @@ def _steady_state(sys: control.StateSpace) -> tuple[np.ndarray, float]:
     return x, float(delta)
 
 
+@functools.lru_cache(maxsize=16)
+def band_models(cfg: LateralMpcConfig, vehicle: VehicleConfig) -> tuple[_BandModel, ...]:
+    """The speed schedule: one model per band. Cached per (config, vehicle), read-only."""
+    n_bands = int(math.floor((cfg.speed_max - cfg.speed_min) / cfg.speed_band)) + 1
+    speeds = cfg.speed_min + cfg.speed_band * np.arange(n_bands)
+    return tuple(_band_model(cfg, vehicle, float(v)) for v in speeds)
+
+
+def _state_weights(cfg: LateralMpcConfig) -> np.ndarray:
+    return np.diag([cfg.q_lateral, cfg.q_lateral_rate, cfg.q_heading, cfg.q_heading_rate, 0.0])
+
+
+def _band_model(cfg: LateralMpcConfig, vehicle: VehicleConfig, speed: float) -> _BandModel:
+    n = cfg.horizon
+    q = _state_weights(cfg)
+    sys_c = error_dynamics(vehicle, speed)
+    sys_d = control.c2d(sys_c, cfg.model_dt, method="zoh")
+    ad = np.asarray(sys_d.A)
+    bd = np.asarray(sys_d.B)[:, 0]
+    ed = np.asarray(sys_d.B)[:, 1]
+    gain, terminal, _ = control.dlqr(ad, bd[:, None], q, np.array([[cfg.r_steer]]))
+    x_ss, u_ss = _steady_state(sys_c)
+    x_ss[2] *= cfg.heading_slip_share
+
+    # impulse responses A^k B and A^k E, k = 0..N-1, and the free responses A^k, k = 1..N
+    pulse_u = np.empty((n, NX))
+    pulse_d = np.empty((n, NX))
+    phi = np.empty((n, NX, NX))
+    pulse_u[0], pulse_d[0], power = bd, ed, ad
+    for k in range(1, n):
+        pulse_u[k] = ad @ pulse_u[k - 1]
+        pulse_d[k] = ad @ pulse_d[k - 1]
+        phi[k - 1] = power
+        power = ad @ power
+    phi[n - 1] = power
+    # Gamma[k, :, j] = A^(k-j) B for j <= k (row block k predicts x_{k+1}); Psi likewise
+    lag = np.arange(n)[:, None] - np.arange(n)[None, :]
+    causal = (lag >= 0)[:, :, None]
+    gamma = np.where(causal, pulse_u[np.clip(lag, 0, None)], 0.0).transpose(0, 2, 1)
+    psi = np.where(causal, pulse_d[np.clip(lag, 0, None)], 0.0).transpose(0, 2, 1)
+    weights = np.broadcast_to(q, (n, NX, NX)).copy()
+    weights[-1] = terminal
+    gq = np.einsum("kij,kil->jkl", gamma, weights)  # (Gamma^T Qbar) as (j, k, l)
+    diff = np.eye(n) - np.eye(n, k=-1)
+    hessian = np.einsum("jkl,kli->ji", gq, gamma)
+    hessian = 2.0 * (hessian + cfg.r_steer * np.eye(n) + cfg.r_steer_step * diff.T @ diff)
+    # the stage references X_ref[k] = x_ss d_{k+1}, u_ref[k] = u_ss d_k over d_0..d_N
+    gd = np.zeros((n, n + 1))
+    gd[:, :n] = 2.0 * np.einsum("jkl,kli->ji", gq, psi) - 2.0 * cfg.r_steer * u_ss * np.eye(n)
+    gd[:, 1:] -= 2.0 * np.einsum("jkl,l->jk", gq, x_ss)
+    gx = 2.0 * np.einsum("jkl,kli->ji", gq, phi)
+    return _BandModel(
+        speed=speed,
+        hessian=0.5 * (hessian + hessian.T),
+        gx=gx,
+        gd=gd,
+        gain=np.asarray(gain)[0],
+        x_ss=x_ss,
+        u_ss=u_ss,
+    )
+
+
 class LateralMpc:
     """Follows a Plan with the front road-wheel angle; outputs the steering-wheel angle command."""
 
@@ -153,15 +220,10 @@ class LateralMpc:
         self.config = config
         self.vehicle = vehicle
         self._n = config.horizon
-        self._q = np.diag(
-            [config.q_lateral, config.q_lateral_rate, config.q_heading, config.q_heading_rate, 0.0]
-        )
         self._rate_step = config.rate_margin * vehicle.steering_rate_limit * config.model_dt
         self._rate_cycle = config.rate_margin * vehicle.steering_rate_limit * config.dt
         self._angle_max = config.angle_margin * vehicle.max_road_wheel_angle
-        n_bands = int(math.floor((config.speed_max - config.speed_min) / config.speed_band)) + 1
-        speeds = config.speed_min + config.speed_band * np.arange(n_bands)
-        self._bands = [self._band_model(float(v)) for v in speeds]
+        self._bands = band_models(config, vehicle)
         self._triu = _upper_triangle_csc(self._n)
         self.reset()
 
@@ -177,55 +239,6 @@ class LateralMpc:
         self._warm: np.ndarray | None = None
         self.failures = 0
         self.last_status = ""
-
-    # ---- the model per speed band ---------------------------------------------------------
-    def _band_model(self, speed: float) -> _BandModel:
-        cfg, n = self.config, self._n
-        sys_c = error_dynamics(self.vehicle, speed)
-        sys_d = control.c2d(sys_c, cfg.model_dt, method="zoh")
-        ad = np.asarray(sys_d.A)
-        bd = np.asarray(sys_d.B)[:, 0]
-        ed = np.asarray(sys_d.B)[:, 1]
-        gain, terminal, _ = control.dlqr(ad, bd[:, None], self._q, np.array([[cfg.r_steer]]))
-        x_ss, u_ss = _steady_state(sys_c)
-        x_ss[2] *= cfg.heading_slip_share
-
-        # impulse responses A^k B and A^k E, k = 0..N-1, and the free responses A^k, k = 1..N
-        pulse_u = np.empty((n, NX))
-        pulse_d = np.empty((n, NX))
-        phi = np.empty((n, NX, NX))
-        pulse_u[0], pulse_d[0], power = bd, ed, ad
-        for k in range(1, n):
-            pulse_u[k] = ad @ pulse_u[k - 1]
-            pulse_d[k] = ad @ pulse_d[k - 1]
-            phi[k - 1] = power
-            power = ad @ power
-        phi[n - 1] = power
-        # Gamma[k, :, j] = A^(k-j) B for j <= k (row block k predicts x_{k+1}); Psi likewise
-        lag = np.arange(n)[:, None] - np.arange(n)[None, :]
-        causal = (lag >= 0)[:, :, None]
-        gamma = np.where(causal, pulse_u[np.clip(lag, 0, None)], 0.0).transpose(0, 2, 1)
-        psi = np.where(causal, pulse_d[np.clip(lag, 0, None)], 0.0).transpose(0, 2, 1)
-        weights = np.broadcast_to(self._q, (n, NX, NX)).copy()
-        weights[-1] = terminal
-        gq = np.einsum("kij,kil->jkl", gamma, weights)  # (Gamma^T Qbar) as (j, k, l)
-        diff = np.eye(n) - np.eye(n, k=-1)
-        hessian = np.einsum("jkl,kli->ji", gq, gamma)
-        hessian = 2.0 * (hessian + cfg.r_steer * np.eye(n) + cfg.r_steer_step * diff.T @ diff)
-        # the stage references X_ref[k] = x_ss d_{k+1}, u_ref[k] = u_ss d_k over d_0..d_N
-        gd = np.zeros((n, n + 1))
-        gd[:, :n] = 2.0 * np.einsum("jkl,kli->ji", gq, psi) - 2.0 * cfg.r_steer * u_ss * np.eye(n)
-        gd[:, 1:] -= 2.0 * np.einsum("jkl,l->jk", gq, x_ss)
-        gx = 2.0 * np.einsum("jkl,kli->ji", gq, phi)
-        return _BandModel(
-            speed=speed,
-            hessian=0.5 * (hessian + hessian.T),
-            gx=gx,
-            gd=gd,
-            gain=np.asarray(gain)[0],
-            x_ss=x_ss,
-            u_ss=u_ss,
-        )
 
     def _band_index(self, speed: float) -> int:
         cfg = self.config
