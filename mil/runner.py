@@ -89,10 +89,10 @@ def run_scenario(
     geometry = ego_geometry(plant.vehicle)
     plant.reset(x0=-geometry.cg_to_front, y0=scenario.ego.y, yaw0=0.0, v0=scenario.ego.speed)
     ctrl = controller if controller is not None else make_controller(profile)
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     rec = simulate(scenario, plant, PlantInputs, ctrl, geometry, loop or LoopConfig())
-    wall = time.perf_counter() - start
-    kpis = compute_kpis(scenario, rec, wall)
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
+    kpis = compute_kpis(scenario, rec, wall) | {"cpu_time": cpu}
     files: list[Path] = []
     if out_dir is not None:
         files = save_run(out_dir, scenario, kpis, rec, geometry, plots)

@@ -2,7 +2,8 @@
 
 Each of the seven runs is simulated once, without plots or files, on one reused Plant instance;
 the wall time is the loop's alone (plant, actors, sensor, controller, collision check, recorder),
-not the FMU build or the controller's construction.
+not the FMU build or the controller's construction. `rtf` is per wall second as DESIGN.md asks;
+`rtf_cpu` per second of this process's CPU time, the same figure on a machine shared with others.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from typing import Any
 
 
 def run(names: tuple[str, ...] | None = None) -> dict[str, Any]:
-    """{scenario: {rtf, sim_time, wall_time, collision}} for `names` (default: the paper runs)."""
+    """{scenario: {rtf, rtf_cpu, sim_time, wall_time, collision}} for `names` (default: all 7)."""
     from mil.reproduce import PAPER_RUNS
     from mil.runner import run_scenario
     from mil.scenario import load_scenario
@@ -24,6 +25,7 @@ def run(names: tuple[str, ...] | None = None) -> dict[str, Any]:
         k = run_scenario(load_scenario(name), plant=plant, plots=False).kpis
         out[name] = {
             "rtf": k["sim_time"] / k["wall_time"],
+            "rtf_cpu": k["sim_time"] / k["cpu_time"],
             "sim_time": k["sim_time"],
             "wall_time": k["wall_time"],
             "collision": k["collision"],
