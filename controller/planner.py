@@ -172,6 +172,11 @@ class EvasionPlannerQP:
 
     # ---- public API -------------------------------------------------------------------------
 
+    def reset(self) -> None:
+        """Forget the last plan (a new run starts cold)."""
+        self._memory = None
+        self.candidates = ()
+
     def plan(self, ego: EgoState, targets: tuple[Target, ...], road: RoadInfo) -> PlanResult:
         """Plan an evasion from scratch (cold start, seeded with a jerk-limited profile)."""
         start = self._start_from(ego)
@@ -186,11 +191,29 @@ class EvasionPlannerQP:
             lane = centre + side * road.lane_width
             if self.config.lane_change and right < lane < left:
                 tried.append(
-                    self._candidate(start, road, windows, side, "lane_change", lane, start.y)
+                    self._candidate(
+                        start,
+                        road,
+                        windows,
+                        side,
+                        "lane_change",
+                        lane,
+                        start.y,
+                        *_mirrored(tried, "lane_change", centre),
+                    )
                 )
             if self.config.in_lane:
                 tried.append(
-                    self._candidate(start, road, windows, side, "in_lane", centre, start.y)
+                    self._candidate(
+                        start,
+                        road,
+                        windows,
+                        side,
+                        "in_lane",
+                        centre,
+                        start.y,
+                        *_mirrored(tried, "in_lane", centre),
+                    )
                 )
         self.candidates = tuple(tried)
         good = [c for c in tried if c.solution is not None]
@@ -509,6 +532,22 @@ def _shift_dual(dual: np.ndarray, k: int, n: int) -> np.ndarray:
     dyn = np.vstack([dyn[k:], np.zeros((k, 3))])
     box = np.vstack([box[k:], np.zeros((k, N_STATES))])
     return np.concatenate([dyn.ravel(), box.ravel()])
+
+
+def _mirrored(
+    tried: list[Candidate], kind: str, centre: float
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The other side's solution of this kind mirrored about the lane centre, as a seed.
+
+    Road and obstacles are often nearly symmetric about the ego lane, so the mirror image of
+    one side's optimum (states and duals change sign) is close to the other side's.
+    """
+    for cand in tried:
+        if cand.kind == kind and cand.solution is not None:
+            states = -cand.solution.states
+            states[:, 0] += 2.0 * centre
+            return states, -cand.solution.dual
+    return None, None
 
 
 def _side_name(side: int) -> str:

@@ -286,6 +286,11 @@ def test_replan_is_continuous_and_held_between_periods() -> None:
     # the CG's a_y also holds lr * yaw acceleration, which the new plan's first jerk sets
     assert second.ay[0] == pytest.approx(first.ay[k], abs=1e-3)
     assert _inside_corridor(second) and min_clearance(second, moved) > 0.0
+    # a plan the planner did not keep (after reset) is continued from the measured state
+    planner.reset()
+    cold = planner.replan(later, moved, ROAD, first)
+    assert cold.feasible and cold.plan.side == first.side
+    assert cold.plan.y[0] == pytest.approx(later.y, abs=1e-9)
 
 
 @pytest.mark.req("CA-PLN-011", "CA-PLN-005")
