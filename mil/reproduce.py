@@ -127,7 +127,7 @@ def ours(kpis: dict[str, Any], quantity: str) -> Any:
 
 def _note(n: PaperNumber, value: Any, maneuver: str) -> str:
     if value is None:
-        return f"not measured in this run (no trigger); {n.why}"
+        return f"not measured in this run; {n.why}"
     if n.paper is None:
         return n.why
     if n.bound and maneuver != "steer":
