@@ -68,8 +68,15 @@ def _run(args: argparse.Namespace) -> int:
         print(f"retrying {store.drop_errors()} runs that ended in an error", file=sys.stderr)
     job = make_job(campaign)
     check_cases(campaign, job)
-    with make_executor(args, job, time_limit) as executor:
-        summary = run_campaign(campaign, store, executor, job.fmu_hash)
+    try:
+        with make_executor(args, job, time_limit) as executor:
+            summary = run_campaign(campaign, store, executor, job.fmu_hash)
+    except KeyboardInterrupt:
+        done = len(store.done_ids())
+        print(
+            f"interrupted: {done} runs stored in {store.path}; run again to resume", file=sys.stderr
+        )
+        return 130
     print(
         f"campaign {campaign.campaign_id}: {summary['runs']} runs, {summary['pass']} pass, "
         f"{summary['fail']} fail, {summary['error']} error; results in {store.path}"

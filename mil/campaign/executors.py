@@ -48,6 +48,11 @@ class _SlotPool:
     def starts(self) -> int:
         return sum(s.starts for s in self._slots)
 
+    def interrupt(self) -> None:
+        with self._lock:
+            for slot in self._slots:
+                slot.interrupt()
+
     def close(self) -> None:
         with self._lock:
             for slot in self._slots:
@@ -86,15 +91,19 @@ class LocalExecutor:
     def worker_starts(self) -> int:
         return self._pool.starts
 
-    def close(self) -> None:
-        self._threads.shutdown(wait=True, cancel_futures=True)
+    def close(self, abort: bool = False) -> None:
+        """Stop the workers; with `abort` (an exception, Ctrl-C) kill the runs in progress."""
+        self._threads.shutdown(wait=False, cancel_futures=True)
+        if abort:
+            self._pool.interrupt()
+        self._threads.shutdown(wait=True)
         self._pool.close()
 
     def __enter__(self) -> LocalExecutor:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        self.close(abort=exc_type is not None)
 
 
 def _as_finished(pending: dict[Future, Case]) -> Iterator[tuple[Case, Outcome]]:

@@ -60,7 +60,7 @@ class WorkerSlot:
         self._stderr = tempfile.TemporaryFile()
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
         self._proc = subprocess.Popen(
-            [sys.executable, "-m", "mil.campaign.worker", str(theirs.fileno())],
+            [sys.executable, "-m", "mil.campaign.worker", str(theirs.fileno()), str(os.getpid())],
             pass_fds=[theirs.fileno()],
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
@@ -127,6 +127,12 @@ class WorkerSlot:
         _, run_id, kpis, error, wall_time = reply
         assert run_id == case.run_id, (run_id, case.run_id)
         return Outcome(kpis, error, wall_time, time.perf_counter() - start)
+
+    def interrupt(self) -> None:
+        """Kill the worker now (from another thread): a run in progress ends as an error."""
+        proc = self._proc
+        if proc is not None:
+            proc.kill()
 
     def close(self) -> None:
         """End the worker: closing its socket makes it leave its loop; kill it if it lingers."""

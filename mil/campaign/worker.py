@@ -1,9 +1,9 @@
 """The worker process: receives its job once, then runs one case per message until EOF.
 
-Started by `mil.campaign.slot.WorkerSlot` as `python -m mil.campaign.worker FD`, FD being its
-end of a socket pair. Its stdout and stderr are the slot's, never the protocol's, so native code
-that prints cannot corrupt it. faulthandler writes a native crash's traceback to stderr, which
-the slot quotes in the run's error.
+Started by `mil.campaign.slot.WorkerSlot` as `python -m mil.campaign.worker FD PID`, FD being
+its end of a socket pair and PID the process that started it (the worker dies with it). Its
+stdout and stderr are the slot's, never the protocol's, so native code that prints cannot corrupt
+it. faulthandler writes a native crash's traceback to stderr, which the slot quotes in the error.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ import ctypes
 import faulthandler
 import os
 import pickle
+import signal
 import sys
 import time
 import traceback
@@ -79,6 +80,15 @@ def serve(conn: Connection) -> None:
         conn.send(("done", case.run_id, kpis, error, time.perf_counter() - start))
 
 
+def _die_with_parent(parent: int) -> None:
+    """On Linux, be killed when the dispatching process dies, even in the middle of a hung run."""
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # it died before prctl took effect
+        os._exit(0)
+
+
 if __name__ == "__main__":
     faulthandler.enable()
+    _die_with_parent(int(sys.argv[2]))
     serve(Connection(int(sys.argv[1])))
