@@ -3,7 +3,8 @@
 c_realtime_factor: simulated seconds per wall second of the C benchmark program (fmu_src/bench),
 which calls the model code directly at the default 1 ms internal step in 10 ms communication
 steps (best of its repetitions, one core). wrapper_step_us: wall time of one `Plant.step` with a
-10 ms communication step, setting every input and reading every output (best of the repeats).
+10 ms communication step, setting every input and reading every output (best of 40 runs of
+300 steps, so that other load on the machine does not count).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from models.fmu_build import ensure_build
 from models.plant import Plant, PlantInputs
 
 C_SECONDS, C_REPETITIONS = 20.0, 15
-STEPS, REPEATS = 2000, 5
+STEPS, REPEATS = 300, 40
 
 
 def _c_realtime_factor() -> float:
