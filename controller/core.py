@@ -1,0 +1,326 @@
+"""The controller: tracking -> target selection -> risk -> mode -> (planner) -> motion control.
+
+One `step` per control cycle. The evasive planner, the lateral tracker and the longitudinal
+tracker are injected (the Protocols of `controller.types`), so this wiring is tested with fakes
+and runs with any implementation. What each mode commands:
+
+- normal, warning: keep the lane (a lane-keeping plan at the lane centre) and hold the speed;
+- brake: ``-a_min``; full brake and pre-crash: ``-a_max``; both keep the lane;
+- steer: follow the planner's path, replanned every `replan_period` (the planner's `replan`
+  when it has one, which continues the chosen evasion, else `plan`) with the current targets,
+  and ``-steer_decel`` capped by the longitudinal share of the friction circle that the plan's
+  lateral acceleration leaves at this moment;
+- standstill hold: ``-hold_decel``, the steering wheel held where it is;
+- driver: no automatic command (steering wheel where the driver has it, no brake, no torque);
+  the motion controllers are reset when the system takes over again.
+
+Below `lateral_min_speed` the steering wheel is held instead of tracked (the path-tracking
+models are not defined at standstill).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controller.decision import (
+    DecisionConfig,
+    DecisionStateMachine,
+    RiskAssessment,
+    assess_risk,
+)
+from controller.safety_distance import G
+from controller.targets import TargetSelection, TargetSelector, ego_speed_along_road
+from controller.tracking import Tracker, TrackingConfig
+from controller.types import (
+    ActuatorCommand,
+    ControllerInput,
+    Diagnostics,
+    EgoState,
+    EvasionPlanner,
+    LateralTracker,
+    LongitudinalTracker,
+    Mode,
+    Plan,
+    PlanResult,
+    RoadInfo,
+)
+from controller.vehicle import VehicleConfig
+
+_LANE_KEEPING = (Mode.NORMAL, Mode.WARNING, Mode.BRAKE, Mode.FULL_BRAKE, Mode.PRECRASH)
+
+
+def lane_keeping_plan(
+    ego: EgoState, lane_centre: float, lane_width: float, cfg: DecisionConfig
+) -> Plan:
+    """A reference at constant ``y = lane_centre`` from the ego's position at its speed."""
+    n = int(round(cfg.lane_keep_horizon / cfg.lane_keep_step))
+    dt = cfg.lane_keep_step * np.arange(n + 1)
+    zeros = np.zeros(n + 1)
+    return Plan(
+        t=ego.t + dt,
+        x=ego.x + max(ego_speed_along_road(ego), 0.0) * dt,
+        y=np.full(n + 1, lane_centre),
+        vy=zeros,
+        ay=zeros,
+        heading=zeros,
+        curvature=zeros,
+        side=0,
+        corridor_min=np.full(n + 1, lane_centre - 0.5 * lane_width),
+        corridor_max=np.full(n + 1, lane_centre + 0.5 * lane_width),
+    )
+
+
+def _reset_if_possible(*parts: object) -> None:
+    """Reset the injected parts that can be reset (the Protocols do not require it)."""
+    for part in parts:
+        reset = getattr(part, "reset", None)
+        if callable(reset):
+            reset()
+
+
+def _check_finite(where: str, **values: float) -> None:
+    for name, value in values.items():
+        if not math.isfinite(value):
+            raise ValueError(f"{where}.{name} must be finite, got {value!r}")
+
+
+class Controller:
+    """The emergency collision-avoidance controller (paper Fig. 1), one `step` per cycle."""
+
+    def __init__(
+        self,
+        decision: DecisionConfig,
+        tracking: TrackingConfig,
+        planner: EvasionPlanner,
+        lateral: LateralTracker,
+        longitudinal: LongitudinalTracker,
+        vehicle: VehicleConfig,
+    ) -> None:
+        self._cfg = decision
+        self._planner = planner
+        self._lateral = lateral
+        self._longitudinal = longitudinal
+        self._vehicle = vehicle
+        self._tracker = Tracker(tracking, vehicle)
+        self._selector = TargetSelector(decision, vehicle)
+        self._machine = DecisionStateMachine(decision)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the state before the first cycle (the injected parts too, if they can)."""
+        self._tracker.reset()
+        self._selector.reset()
+        self._machine.reset()
+        _reset_if_possible(self._planner, self._lateral, self._longitudinal)
+        self._t: float | None = None
+        self._lane: int | None = None
+        self._evasion: Plan | None = None
+        self._plan_t = 0.0
+        self._left_plan_end = False
+
+    @property
+    def mode(self) -> Mode:
+        return self._machine.mode
+
+    def step(self, inp: ControllerInput) -> tuple[ActuatorCommand, Diagnostics]:
+        """One control cycle: the actuator command and what was decided and why."""
+        ego, road = inp.ego, inp.road
+        self._validate(ego, road)
+        self._t = ego.t
+        tracks = self._tracker.step(ego, inp.objects)
+        selection = self._selector.select(tracks, ego)
+        v_ego = ego_speed_along_road(ego)
+        threats = [th.target for th in selection.threats]
+        risk = assess_risk(threats, v_ego, road.mu_estimate, self._cfg, max(-ego.ax, 0.0))
+        if self._lane is None:
+            self._lane = self._lane_of(ego.y, road)
+        previous = self._machine.mode
+        steer_done = previous is Mode.STEER and self._steer_done(ego)
+        decision = self._machine.step(
+            ego.t,
+            risk,
+            inp.driver,
+            v_ego,
+            steer_done,
+            lambda: self._planner.plan(ego, selection.targets, road),
+        )
+        mode = decision.mode
+        extra: dict[str, float] = {}
+        if mode is not previous:
+            if mode is Mode.STEER and decision.plan_result is not None:
+                self._start_evasion(decision.plan_result, ego.t)
+            if previous in (Mode.STEER, Mode.DRIVER):
+                self._evasion = None
+                self._lane = self._lane_of(ego.y, road)
+            if previous is Mode.DRIVER:
+                _reset_if_possible(self._lateral, self._longitudinal)
+        elif mode is Mode.STEER and ego.t - self._plan_t >= self._cfg.replan_period - 1e-9:
+            extra["replan_feasible"] = float(self._replan(ego, selection, road))
+        command, a_target, ax_limit, plan, lateral = self._command(
+            mode, decision.standstill_hold, ego, road, risk, v_ego
+        )
+        return command, self._diagnostics(
+            decision.reason, mode, risk, selection, a_target, ax_limit, plan, lateral, extra
+        )
+
+    def _validate(self, ego: EgoState, road: RoadInfo) -> None:
+        _check_finite(
+            "ControllerInput.ego",
+            t=ego.t,
+            x=ego.x,
+            y=ego.y,
+            yaw=ego.yaw,
+            vx=ego.vx,
+            vy=ego.vy,
+            steering_wheel_angle=ego.steering_wheel_angle,
+        )
+        if self._t is not None and ego.t < self._t:
+            raise ValueError(f"ControllerInput.ego.t went backwards from {self._t} s to {ego.t} s")
+        if not (math.isfinite(road.lane_width) and road.lane_width > 0.0):
+            raise ValueError(
+                f"ControllerInput.road.lane_width must be > 0 m, got {road.lane_width}"
+            )
+        if not (math.isfinite(road.mu_estimate) and road.mu_estimate > 0.0):
+            raise ValueError(
+                f"ControllerInput.road.mu_estimate must be > 0, got {road.mu_estimate}"
+            )
+
+    @staticmethod
+    def _lane_of(y: float, road: RoadInfo) -> int:
+        """Index of the lane containing ``y`` (0 the initial ego lane, left positive)."""
+        return min(max(round(y / road.lane_width), -road.lanes_right), road.lanes_left)
+
+    def _start_evasion(self, result: PlanResult, t: float) -> None:
+        if result.plan is None:
+            raise ValueError(f"planner: a feasible PlanResult without a plan ({result.reason})")
+        self._evasion = result.plan
+        self._plan_t = t
+        self._left_plan_end = False
+
+    def _replan(self, ego: EgoState, selection: TargetSelection, road: RoadInfo) -> bool:
+        """Ask the planner again; keep the current path when it finds none."""
+        replan = getattr(self._planner, "replan", None)
+        if callable(replan) and self._evasion is not None:
+            result = replan(ego, selection.targets, road, self._evasion)
+        else:
+            result = self._planner.plan(ego, selection.targets, road)
+        self._plan_t = ego.t
+        if result.feasible and result.plan is not None:
+            self._evasion = result.plan
+            return True
+        return False
+
+    def _steer_done(self, ego: EgoState) -> bool:
+        """The lane change is over: the plan has run out, or the ego has settled at its end."""
+        plan = self._evasion
+        if plan is None:
+            return True
+        cfg = self._cfg
+        off_y = abs(ego.y - float(plan.y[-1]))
+        off_yaw = abs(math.remainder(ego.yaw - float(plan.heading[-1]), 2.0 * math.pi))
+        if off_y > cfg.lane_change_tol_y:
+            self._left_plan_end = True
+        settled = (
+            self._left_plan_end
+            and off_y <= cfg.lane_change_tol_y
+            and off_yaw <= cfg.lane_change_tol_yaw
+        )
+        return settled or ego.t - self._plan_t >= float(plan.t[-1] - plan.t[0])
+
+    def _command(
+        self,
+        mode: Mode,
+        hold: bool,
+        ego: EgoState,
+        road: RoadInfo,
+        risk: RiskAssessment,
+        v_ego: float,
+    ) -> tuple[ActuatorCommand, float, float, Plan | None, tuple[float, float]]:
+        """(command, a_target, ax_limit, plan followed, (lateral error, heading error))."""
+        cfg = self._cfg
+        mu_g = road.mu_estimate * G
+        if mode is Mode.DRIVER:
+            return ActuatorCommand(ego.steering_wheel_angle, 0.0, 0.0), 0.0, mu_g, None, (0.0, 0.0)
+        if mode is Mode.STEER and self._evasion is not None:
+            plan = self._evasion
+            ay_now = float(np.interp(ego.t, plan.t, np.abs(plan.ay)))
+            ax_limit = math.sqrt(max(mu_g**2 - ay_now**2, 0.0))
+            a_target = -min(cfg.steer_decel, ax_limit)
+        else:
+            lane_centre = self._lane * road.lane_width
+            plan = lane_keeping_plan(ego, lane_centre, road.lane_width, cfg)
+            ax_limit = mu_g
+            decel = {Mode.BRAKE: risk.a_min, Mode.FULL_BRAKE: risk.a_max, Mode.PRECRASH: risk.a_max}
+            a_target = -decel.get(mode, 0.0)
+        if hold:
+            a_target = -cfg.hold_decel
+        errors = (0.0, 0.0)
+        steering = ego.steering_wheel_angle
+        if v_ego >= cfg.lateral_min_speed and not hold:
+            out = self._lateral.step(ego, plan)
+            _check_finite("lateral tracker output", steering_wheel_angle=out.steering_wheel_angle)
+            steering = out.steering_wheel_angle
+            errors = (out.lateral_error, out.heading_error)
+        brake, torque = self._longitudinal.step(ego, a_target, ax_limit)
+        _check_finite("longitudinal tracker output", brake_decel=brake, drive_torque=torque)
+        if brake < 0.0:
+            raise ValueError(f"longitudinal tracker returned a negative brake demand {brake}")
+        return ActuatorCommand(steering, brake, torque), a_target, ax_limit, plan, errors
+
+    def _diagnostics(
+        self,
+        reason: str,
+        mode: Mode,
+        risk: RiskAssessment,
+        selection: TargetSelection,
+        a_target: float,
+        ax_limit: float,
+        plan: Plan | None,
+        lateral: tuple[float, float],
+        extra: dict[str, float],
+    ) -> Diagnostics:
+        extra.update(
+            a_min=risk.a_min,
+            a_max=risk.a_max,
+            ax_limit=ax_limit,
+            level=float(risk.level),
+            release_level=float(risk.release_level),
+            n_tracks=float(len(selection.targets)),
+            n_threats=float(len(selection.threats)),
+            standstill_hold=float(self._machine.holding),
+            lane_index=float(self._lane),
+        )
+        worst = risk.worst
+        if worst is None:
+            return Diagnostics(
+                mode=mode,
+                reason=reason,
+                a_target=a_target,
+                lateral_error=lateral[0],
+                heading_error=lateral[1],
+                plan=plan,
+                extra=extra,
+            )
+        for threat in selection.threats:
+            if threat.target.track_id == worst.target.track_id and math.isfinite(
+                threat.time_to_conflict
+            ):
+                extra["time_to_conflict"] = threat.time_to_conflict
+        d = worst.distances
+        return Diagnostics(
+            mode=mode,
+            reason=reason,
+            target_id=worst.target.track_id,
+            gap=worst.target.gap,
+            L_w=d.L_w if d is not None else None,
+            L_b=d.L_b if d is not None else None,
+            L_s=d.L_s if d is not None else None,
+            ttc_inv=worst.ttc_inv,
+            a_target=a_target,
+            lateral_error=lateral[0],
+            heading_error=lateral[1],
+            plan=plan,
+            extra=extra,
+        )
