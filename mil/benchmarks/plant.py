@@ -17,7 +17,7 @@ import time
 from models.fmu_build import ensure_build
 from models.plant import Plant, PlantInputs
 
-C_SECONDS, C_REPETITIONS = 20.0, 15
+C_SECONDS, C_REPETITIONS = 10.0, 60
 STEPS, REPEATS = 300, 40
 
 
