@@ -295,6 +295,15 @@ class EvasionPlannerQP:
     def _vy_limit(self, speed: float) -> float:
         return min(self.config.vy_max, speed * math.tan(self.config.heading_max))
 
+    def _ay_limit(self, speed: float, mu: float) -> float:
+        """Bound on the reference point's a_y so that the CG's stays within ay_share * mu * g.
+
+        The CG's lateral acceleration is A's plus lr times the yaw acceleration, about
+        lr * j_y / v; the bound keeps room for that at the jerk limit (at least half the share).
+        """
+        share = self.config.ay_share * mu * G
+        return max(share - self.vehicle.lr * self.config.jerk_max / speed, 0.5 * share)
+
     def _heading_max(self, speed: float) -> float:
         return math.atan2(self._vy_limit(speed), speed)
 
@@ -408,7 +417,7 @@ class EvasionPlannerQP:
         cfg = self.config
         n = cfg.samples
         v_lim = self._vy_limit(start.speed)
-        a_lim = cfg.ay_share * mu * G
+        a_lim = self._ay_limit(start.speed, mu)
         lower = np.empty((n, N_STATES))
         upper = np.empty((n, N_STATES))
         lower[:, 0], upper[:, 0] = corridor.y_min, corridor.y_max

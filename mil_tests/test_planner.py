@@ -242,7 +242,7 @@ def test_friction_share_and_circle_left_to_braking() -> None:
     config = PlannerConfig()
     planner = EvasionPlannerQP(config, VEHICLE)
     speed, targets, _ = TABLE3["front_car_brake"]
-    mu = 0.5
+    mu = 0.3  # low enough that the friction limit binds
     result = planner.plan(
         ego_state(speed, VEHICLE), targets, dataclasses.replace(ROAD, mu_estimate=mu)
     )
@@ -250,6 +250,8 @@ def test_friction_share_and_circle_left_to_braking() -> None:
     sol = next(c.solution for c in planner.candidates if c.solution is not None)
     assert np.abs(sol.states[:, 2]).max() <= config.ay_share * mu * G + 1e-3
     plan = result.plan
+    assert np.abs(plan.ay).max() <= config.ay_share * mu * G + 0.05  # the CG's, to ~lr*th'^2
+    assert np.abs(sol.states[:, 2]).max() > 0.6 * config.ay_share * mu * G  # the limit binds
     a_lat = np.abs(plan.ay).max()
     assert planner.ax_limit(plan, mu) == pytest.approx(math.sqrt((mu * G) ** 2 - a_lat**2))
     t_mid = float(plan.t[10])
