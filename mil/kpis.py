@@ -8,7 +8,8 @@ passed it. Extra keys: `trigger` (the first braking, steering or pre-crash cycle
 thresholds it saw), `trigger_gap`, `contact` (time and actor of the first contact),
 `max_decel`, `warning_lead_time` (first warning to the first braking or steering, s), `stop_gap`
 (the gap to the primary actor when the ego first comes to rest, below `STOPPED` m/s; None if it
-never does).
+never does), `thresholds_peak` (the largest L_w, L_b, L_s of the run: after a lead's braking is
+recognised they jump, paper Fig. 15).
 """
 
 from __future__ import annotations
@@ -39,6 +40,11 @@ STOPPED = 0.05  # m/s
 
 def _finite_or_none(v: float) -> float | None:
     return float(v) if math.isfinite(v) else None
+
+
+def _peak(a: np.ndarray) -> float | None:
+    finite = a[np.isfinite(a)]
+    return float(np.max(finite)) if finite.size else None
 
 
 def _abs_max(a: np.ndarray) -> float:
@@ -92,6 +98,7 @@ def compute_kpis(scenario: Scenario, rec: Recording, wall_time: float) -> dict[s
         "contact": {"t": contact.t, "actor": contact.actor} if contact is not None else None,
         "max_decel": max(0.0, float(-np.min(d["ax"]))),
         "stop_gap": stop_gap,
+        "thresholds_peak": {k: _peak(d[k]) for k in ("L_w", "L_b", "L_s")},
         "warning_lead_time": (
             float(t[acting] - t[warned])
             if acting is not None and warned is not None and warned < acting

@@ -72,6 +72,11 @@ _WHY_STOP = (
     "the paper reports only that the gap at the end of braking is greater than 0; ours is the gap "
     "to the pedestrian when the ego first comes to rest"
 )
+_WHY_PEAK = (
+    "the largest value of the run: the paper's L_b and L_s 'jump' to 75.7 m and 42.3 m when the "
+    "lead starts braking (Fig. 15); ours jump once the tracker's acceleration estimate has "
+    "settled, by which time its estimate (not the true -7 m/s^2) and the ego's speed set them"
+)
 _NO_LW = "the paper does not report L_w; ours for reference"
 
 
@@ -89,6 +94,7 @@ PAPER_NUMBERS: tuple[PaperNumber, ...] = (
     PaperNumber("front-car-brake-high", "L_w", None, "m", _NO_LW),
     PaperNumber("front-car-brake-high", "L_b", 75.7, "m", _WHY_THRESHOLD),
     PaperNumber("front-car-brake-high", "L_s", 42.3, "m", _WHY_THRESHOLD),
+    PaperNumber("front-car-brake-high", "L_s_peak", 42.3, "m", _WHY_PEAK),
     PaperNumber("front-car-brake-high", "trigger_gap", 26.0, "m", _WHY_TRIGGER),
     PaperNumber("front-car-brake-high", "max_abs_ay", 2.6, "m/s^2", _WHY_AY),
     PaperNumber("front-car-brake-high", "max_lateral_error", 0.1, "m", _WHY_BOUND, True),
@@ -96,6 +102,8 @@ PAPER_NUMBERS: tuple[PaperNumber, ...] = (
     PaperNumber("front-car-brake-low", "L_w", None, "m", _NO_LW),
     PaperNumber("front-car-brake-low", "L_b", 75.7, "m", _WHY_THRESHOLD),
     PaperNumber("front-car-brake-low", "L_s", 42.3, "m", _WHY_THRESHOLD),
+    PaperNumber("front-car-brake-low", "L_b_peak", 75.7, "m", _WHY_PEAK),
+    PaperNumber("front-car-brake-low", "L_s_peak", 42.3, "m", _WHY_PEAK),
     PaperNumber("front-car-brake-low", "trigger_gap", 60.0, "m", _WHY_TRIGGER),
     PaperNumber("front-car-brake-low", "final_gap", 4.1, "m", _WHY_FINAL),
     PaperNumber("pedestrian-high", "L_w", None, "m", _NO_LW),
@@ -119,6 +127,8 @@ PAPER_NUMBERS: tuple[PaperNumber, ...] = (
 
 def ours(kpis: dict[str, Any], quantity: str) -> Any:
     """Our value of a reported quantity from a run's KPIs (thresholds at the trigger cycle)."""
+    if quantity.endswith("_peak"):
+        return kpis["thresholds_peak"][quantity.removesuffix("_peak")]
     if quantity in ("L_w", "L_b", "L_s", "ttc_inv"):
         trigger = kpis.get("trigger")
         return None if trigger is None else trigger.get(quantity)

@@ -102,6 +102,7 @@ def test_kpis_of_a_scripted_braking_run() -> None:
     assert k["final_speed"] == 0.0 and k["sim_time"] == pytest.approx(10.0)
     assert k["max_lateral_error"] == 0.0 and k["max_steer_rate"] == 0.0
     assert k["trigger"]["L_b"] == 60.0 and k["wall_time"] == 1.0
+    assert k["thresholds_peak"] == {"L_w": 120.0, "L_b": 60.0, "L_s": 30.0}
 
 
 @pytest.mark.req("MIL-003", "MIL-004")

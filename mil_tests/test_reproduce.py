@@ -52,7 +52,8 @@ def test_a_row_for_every_number_the_paper_reports(report) -> None:
 def test_differences_are_stated_in_the_notes() -> None:
     kpis = {"collision": True, "impact_speed": 3.0, "maneuver": "steer", "max_lateral_error": 0.2,
             "max_heading_error": 0.001, "trigger": {"L_b": 70.0, "L_s": 40.0, "L_w": 90.0,
-            "ttc_inv": None}, "trigger_gap": 25.0, "max_abs_ay": 3.0}  # fmt: skip
+            "ttc_inv": None}, "trigger_gap": 25.0, "max_abs_ay": 3.0,
+            "thresholds_peak": {"L_w": 95.0, "L_b": 77.0, "L_s": 44.0}}  # fmt: skip
     rows = {r["quantity"]: r for r in comparison_rows({"front-car-brake-high": kpis})}
     assert rows["collision"]["note"] == "COLLISION at 3.00 m/s relative"
     assert rows["maneuver"]["note"] == "as the paper"
@@ -60,6 +61,7 @@ def test_differences_are_stated_in_the_notes() -> None:
     assert rows["max_heading_error"]["note"].startswith("meets the paper's bound 0.01 rad")
     assert rows["L_b"]["note"].startswith("-5.7 m (-7.5 %)")
     assert rows["L_w"]["paper"] is None and rows["L_w"]["ours"] == 90.0
+    assert rows["L_s_peak"]["ours"] == 44.0 and rows["L_s_peak"]["note"].startswith("+1.7 m")
     braked = kpis | {"maneuver": "brake"}
     rows = {r["quantity"]: r for r in comparison_rows({"front-car-brake-high": braked})}
     assert rows["maneuver"]["note"] == "DIFFERS from the paper's steer"
