@@ -50,7 +50,8 @@ def test_campaign_rows_equal_fresh_single_runs_on_either_executor(tmp_path, fmu_
         single = run_scenario(
             load_scenario(case.scenario, overrides=case.overrides), fmu_path=fmu_path
         )
-        direct = json.loads(json.dumps({k: v for k, v in single.kpis.items() if k != "wall_time"}))
+        timings = ("wall_time", "cpu_time")
+        direct = json.loads(json.dumps({k: v for k, v in single.kpis.items() if k not in timings}))
         assert row.kpis == direct
         assert row.fmu_hash == file_hash(fmu_path) and row.verdict in ("pass", "fail")
 

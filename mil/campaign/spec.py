@@ -50,7 +50,9 @@ from mil.campaign.limits import Limits
 from mil.errors import UserError
 
 BUILTIN_DIR = Path(__file__).resolve().parent.parent / "campaigns"
-RECORDED_APART = {"wall_time"}  # a run's wall time has its own column; it is no KPI to compare
+# Timings measure the machine, not the run: they would make equal runs differ between executors.
+# The run's wall time has its own column.
+RECORDED_APART = {"wall_time", "cpu_time"}
 
 Params = dict[str, Any]
 
