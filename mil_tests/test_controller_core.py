@@ -266,7 +266,7 @@ def test_normal_driving_keeps_the_lane_and_the_speed_with_diagnostics_every_cycl
     assert run.diagnostics[-1].extra["n_tracks"] == 1.0  # the car in the next lane is tracked
 
 
-@pytest.mark.req("CA-DEC-010", "CA-DEC-011", "CA-DEC-014")
+@pytest.mark.req("CA-DEC-010", "CA-DEC-011", "CA-DEC-014", "CA-DEC-015")
 def test_front_car_brake_low_risk_through_the_controller():
     controller, planner, lateral, longitudinal = make()
     lead = lead_at(64.15, 16.7, decel=7.0, t_brake=0.5)  # 60 m when it brakes
