@@ -9,11 +9,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
-from protocol_runs import run_point
+from protocol_runs import run_point, run_shared
 
 from mil import protocols
 from mil.protocols import ProtocolPoint, impact_problem
+from mil.runner import run_scenario
 
 PROFILE = "r152"
 
@@ -60,3 +62,19 @@ def test_oncoming_drift(
     point: ProtocolPoint, fmu_path: Path, request: pytest.FixtureRequest
 ) -> None:
     avoided(point, fmu_path, request)
+
+
+@pytest.mark.req("PROT-002")
+def test_reused_controller_matches_a_fresh_one(fmu_path: Path) -> None:
+    """A steering run on the shared controller, then a braking run: as on a fresh controller."""
+    run_shared(protocols.ncap_oncoming()[-1], fmu_path, PROFILE)
+    point = protocols.ncap_ccrs()[9]
+    reused = run_shared(point, fmu_path, PROFILE)
+    fresh = run_scenario(point.scenario(), fmu_path=fmu_path, profile=PROFILE, plots=False)
+    assert reused.kpis["maneuver"] == "brake"  # a different manoeuvre than the run before
+    assert {k: v for k, v in reused.kpis.items() if k != "wall_time"} == {
+        k: v for k, v in fresh.kpis.items() if k != "wall_time"
+    }
+    assert reused.timeseries.keys() == fresh.timeseries.keys()
+    for name, series in fresh.timeseries.items():
+        assert np.array_equal(reused.timeseries[name], series, equal_nan=True), name
