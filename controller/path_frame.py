@@ -1,9 +1,10 @@
 """Path-error coordinates: where the ego stands relative to a Plan (arc length, errors, curvature).
 
-A Plan is sampled in time, often coarsely (the planner's 0.1 s), so it is first resampled
-through cubic splines of x(t) and y(t) to pieces of at most `MAX_PIECE` metres: the direction
-(tangent) and curvature of the centre of gravity's path come from the splines' derivatives,
-smooth across the plan's samples. The heading error is the yaw minus this direction, the
+A Plan is sampled in time, often coarsely (the planner's 0.1 s); a coarse one is resampled
+through a cubic spline of (x, y)(t) to pieces of at most `MAX_PIECE` metres and the direction
+(tangent) and curvature of the centre of gravity's path come from the spline's derivatives,
+smooth across the plan's samples; a fine one is used as it is, with derivatives by differences.
+The heading error is the yaw minus this direction, the
 standard path-tracking error that goes with a lateral error of the centre of gravity. The plan's
 `heading` field is not used: the planner's is the yaw of its kinematic vehicle (no rear-axle
 slip), which a real car on the same path cannot have (it differs by the rear slip angle).
@@ -51,18 +52,23 @@ class PathFrame:
             raise ValueError("Plan: t, x and y must be finite")
         if np.any(np.diff(t) <= 0.0):
             raise ValueError("Plan: t must increase strictly")
-        chord = float(np.sum(np.hypot(np.diff(x), np.diff(y))))
-        if chord <= 0.0:
+        chords = np.hypot(np.diff(x), np.diff(y))
+        if chords.sum() <= 0.0:
             raise ValueError("Plan: the path has no length")
-        fine = np.linspace(t[0], t[-1], max(n, int(math.ceil(1.2 * chord / MAX_PIECE)) + 1))
-        sx, sy = CubicSpline(t, x), CubicSpline(t, y)
-        px, py = sx(fine), sy(fine)
-        dx, dy = sx(fine, 1), sy(fine, 1)
-        ddx, ddy = sx(fine, 2), sy(fine, 2)
+        if chords.max() <= MAX_PIECE:  # fine enough already: derivatives by differences
+            px, py = x, y
+            dx, dy = np.gradient(x, t), np.gradient(y, t)
+            ddx, ddy = np.gradient(dx, t), np.gradient(dy, t)
+        else:
+            fine = np.linspace(t[0], t[-1], int(math.ceil(1.2 * chords.sum() / MAX_PIECE)) + 1)
+            spline = CubicSpline(t, np.column_stack([x, y]))
+            px, py = spline(fine).T
+            dx, dy = spline(fine, 1).T
+            ddx, ddy = spline(fine, 2).T
         speed = np.hypot(dx, dy)
         if np.any(speed <= 0.0):
             raise ValueError("Plan: the path stops (zero speed along it)")
-        tangent = np.unwrap(np.arctan2(dy, dx))
+        tangent = _unwrapped(np.arctan2(dy, dx))
         curvature = (dx * ddy - dy * ddx) / speed**3
         t0, t1 = tangent[0], tangent[-1]
         self._x = np.concatenate(
@@ -102,3 +108,10 @@ class PathFrame:
     def curvature(self, s: np.ndarray | float) -> np.ndarray:
         """Path curvature at arc length(s) s; zero beyond the plan's ends."""
         return np.interp(s, self._s_inner, self._curvature, left=0.0, right=0.0)
+
+
+def _unwrapped(angle: np.ndarray) -> np.ndarray:
+    """Angles made continuous (steps of 2 pi removed), cheaper than np.unwrap."""
+    step = np.diff(angle)
+    step = (step + math.pi) % (2.0 * math.pi) - math.pi
+    return angle[0] + np.concatenate(([0.0], np.cumsum(step)))
