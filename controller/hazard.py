@@ -31,14 +31,12 @@ _EPS = 1e-12
 class EgoFootprint:
     """The ego's rectangle about its reference point A (rear-axle midpoint, paper Fig. 8).
 
-    `front` is S_f (A to the front bumper), `rear` is S_r (A to the rear bumper), `width` is B;
-    `lr` is the CG to rear-axle distance, used to move between A and the CG.
+    `front` is S_f (A to the front bumper), `rear` is S_r (A to the rear bumper), `width` is B.
     """
 
     front: float
     rear: float
     width: float
-    lr: float
 
     @classmethod
     def from_vehicle(cls, vehicle: VehicleConfig) -> EgoFootprint:
@@ -46,7 +44,6 @@ class EgoFootprint:
             front=vehicle.lr + vehicle.cg_to_front,
             rear=vehicle.cg_to_rear - vehicle.lr,
             width=vehicle.width,
-            lr=vehicle.lr,
         )
 
     def reach_front(self, heading_max: float) -> float:

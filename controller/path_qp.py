@@ -43,8 +43,7 @@ class QPSolution:
     states: np.ndarray  # (n, 4): y, v_y, a_y, j_y
     objective: float  # eq. (10) in physical units
     iterations: int
-    primal: np.ndarray  # scaled primal iterate, to warm-start a later solve
-    dual: np.ndarray  # scaled dual iterate
+    dual: np.ndarray  # scaled dual iterate, to warm-start a later solve
 
 
 class LateralPathQP:
@@ -191,13 +190,12 @@ class LateralPathQP:
             states=states,
             objective=self.objective(states),
             iterations=iterations,
-            primal=np.array(res.x),
             dual=np.array(res.y),
         )
 
     def _failure(self, status: str, iterations: int = 0) -> QPSolution:
         empty = np.zeros(0)
-        return QPSolution(False, status, np.zeros((0, N_STATES)), np.inf, iterations, empty, empty)
+        return QPSolution(False, status, np.zeros((0, N_STATES)), np.inf, iterations, empty)
 
 
 def reach_bound(

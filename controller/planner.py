@@ -145,7 +145,6 @@ class _Memory:
     y_end: float
     origin: float
     states: np.ndarray
-    primal: np.ndarray
     dual: np.ndarray
 
 
@@ -493,7 +492,6 @@ class EvasionPlannerQP:
             y_end=y_end,
             origin=origin,
             states=cand.solution.states,
-            primal=cand.solution.primal,
             dual=cand.solution.dual,
         )
         return PlanResult(
