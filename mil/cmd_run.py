@@ -9,18 +9,22 @@ from pathlib import Path
 from mil.scenario import builtin_names, load_scenario, parse_set
 
 
+def _m(v: float | None, unit: str = "m", digits: int = 2) -> str:
+    return "-" if v is None else f"{v:.{digits}f} {unit}"
+
+
 def _summary(kpis: dict) -> str:
     fi = kpis["first_intervention"]
-    first = "none" if fi is None else f"{fi['mode']} at t = {fi['t']:.2f} s"
+    first = "none" if fi is None else f"{fi['mode']} at t = {fi['t']:.2f} s, gap {_m(fi['gap'])}"
     lines = [
-        f"collision:          {kpis['collision']} (impact {kpis['impact_speed']:.2f} m/s)",
+        f"collision:          {kpis['collision']} (impact {_m(kpis['impact_speed'], 'm/s')})",
         f"maneuver:           {kpis['maneuver']}",
         f"first intervention: {first}",
-        f"min distance:       {kpis['min_distance']}",
-        f"final gap:          {kpis['final_gap']}",
-        f"max |ay|:           {kpis['max_abs_ay']:.2f} m/s^2",
-        f"max lateral error:  {kpis['max_lateral_error']:.3f} m",
-        f"max heading error:  {kpis['max_heading_error']:.4f} rad",
+        f"min distance:       {_m(kpis['min_distance'])}",
+        f"final gap:          {_m(kpis['final_gap'])}",
+        f"max |ax|, |ay|:     {_m(kpis['max_abs_ax'], 'm/s^2')}, {_m(kpis['max_abs_ay'], 'm/s^2')}",
+        f"max lateral error:  {_m(kpis['max_lateral_error'], 'm', 3)}",
+        f"max heading error:  {_m(kpis['max_heading_error'], 'rad', 4)}",
         f"simulated {kpis['sim_time']:.2f} s in {kpis['wall_time']:.2f} s",
     ]
     return "\n".join(lines)
