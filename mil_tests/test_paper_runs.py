@@ -120,3 +120,29 @@ def test_closed_loop_bench_section_reports_the_rtf() -> None:
     figures = section["oncoming"]
     assert figures["rtf"] == pytest.approx(figures["sim_time"] / figures["wall_time"])
     assert figures["sim_time"] == pytest.approx(10.0) and figures["collision"] is False
+
+
+DESIGN_KEYS = {
+    "collision", "impact_speed", "min_distance", "final_gap", "maneuver", "first_intervention",
+    "max_abs_ax", "max_abs_ay", "max_lateral_error", "max_heading_error", "max_steer_rate",
+    "final_speed", "sim_time", "wall_time",
+}  # fmt: skip
+
+
+@pytest.mark.req("MIL-004", "MIL-005")
+def test_mil_run_json_prints_the_design_keys(
+    fmu_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import json
+
+    from mil.cli import main
+
+    out = tmp_path / "run"
+    assert main(["run", "oncoming", "--json", "--no-plots", "--out", str(out)]) == 0
+    kpis = json.loads(capsys.readouterr().out)
+    assert DESIGN_KEYS <= set(kpis)
+    assert kpis["maneuver"] in {"none", "warn", "brake", "steer", "precrash", "driver"}
+    assert set(kpis["first_intervention"]) == {"t", "mode", "gap"}
+    saved = json.loads((out / "kpis.json").read_text())
+    assert saved == {k: v for k, v in kpis.items() if k not in ("wall_time", "cpu_time")}
+    assert load_scenario(out / "scenario.toml") == load_scenario("oncoming")
