@@ -233,7 +233,7 @@ class LateralMpc:
         The one OSQP setup happens here (construction calls it), never in `step`.
         """
         self._setup()
-        self._u_prev = 0.0
+        self._u_prev: float | None = None  # the first step starts from the measured angle
         self._frame: PathFrame | None = None
         self._plan: Plan | None = None
         self._warm: np.ndarray | None = None
@@ -309,9 +309,10 @@ class LateralMpc:
         # einsum, not BLAS: a multi-threaded BLAS waking its threads for products this small
         # costs more than the products, and far more on a loaded machine
         q = np.einsum("ij,j->i", band.gx, x0) + np.einsum("ij,j->i", band.gd, d)
-        q[0] -= 2.0 * cfg.r_steer_step * self._u_prev
-        self._l[n] = self._u_prev - self._rate_cycle
-        self._u[n] = self._u_prev + self._rate_cycle
+        u_prev = ego.road_wheel_angle if self._u_prev is None else self._u_prev
+        q[0] -= 2.0 * cfg.r_steer_step * u_prev
+        self._l[n] = u_prev - self._rate_cycle
+        self._u[n] = u_prev + self._rate_cycle
         self._solver.update(q=q, l=self._l, u=self._u)
         if self._warm is not None:
             self._solver.warm_start(x=self._warm)
@@ -325,9 +326,7 @@ class LateralMpc:
             self.failures += 1
             command = band.u_ss * d[0] - float(band.gain @ (x0 - band.x_ss * d[0]))
             self._warm = None
-        command = min(
-            max(command, self._u_prev - self._rate_cycle), self._u_prev + self._rate_cycle
-        )
+        command = min(max(command, u_prev - self._rate_cycle), u_prev + self._rate_cycle)
         command = min(max(command, -self._angle_max), self._angle_max)
         self._u_prev = command
         return LateralOutput(

@@ -147,6 +147,21 @@ def test_large_initial_offset_is_corrected_within_limits() -> None:
     assert abs(log["e1"][-1]) < 0.02
 
 
+@pytest.mark.req("CA-CTL-002")
+def test_takes_over_a_steered_car_without_a_jump() -> None:
+    """Started in a steady curve with the wheels turned, the first command continues from the
+    measured road-wheel angle (bumpless), within one cycle's rate of it."""
+    speed, radius = 20.0, 150.0
+    plan = _circle_plan(radius, speed)
+    mpc = LateralMpc(LateralMpcConfig(), VEHICLE)
+    car = _car(vx=speed)
+    car.delta = 0.025  # about the steady steer of this arc
+    car.yaw_rate = speed / radius
+    first = mpc.step(car.ego(), plan).steering_wheel_angle / VEHICLE.steering_ratio
+    step = LateralMpcConfig().rate_margin * VEHICLE.steering_rate_limit * 0.01
+    assert abs(first - car.delta) <= step * (1 + 1e-9)
+
+
 @pytest.mark.req("CA-CTL-003")
 def test_steering_lag_compensation_reduces_tracking_error() -> None:
     """With a slow steering actuator (0.25 s), knowing its lag tracks; ignoring it does not."""
