@@ -106,6 +106,7 @@ def build_corridor(
     hold = np.zeros(n, dtype=bool)
     d_near, d_far = lateral_margins(ego, heading_max, extra_margin)
     lo_ego, hi_ego = origin - half, origin + half
+    static_min, static_max = y_min.copy(), y_max.copy()
     limiting: list[tuple[int, int]] = []  # (first sample, track) of each window's bound
     for w in windows:
         k0 = max(0, math.floor(w.t_enter / dt - 1e-9))
@@ -121,6 +122,10 @@ def build_corridor(
             )
         else:
             far = w.y_low >= hi_ego if side > 0 else w.y_high <= lo_ego
+        if (side > 0 and np.all(static_min[ks] >= w.y_high + d_far)) or (
+            side < 0 and np.all(static_max[ks] <= w.y_low - d_far)
+        ):
+            continue  # the edges keep the ego clear of it at any heading (a car in another lane)
         if far and side > 0:
             y_max[ks] = np.minimum(y_max[ks], w.y_low - d_far)
         elif far:

@@ -142,3 +142,51 @@ def test_planner_corridor_uses_road_info() -> None:
     lane_change = next(c for c in planner.candidates if c.kind == "lane_change")
     assert lane_change.corridor.y_end == 3.0
     assert lane_change.corridor.y_max[0] == pytest.approx(1.5 + 2 * 3.0 - VEHICLE.width / 2)
+
+
+@pytest.mark.req("CA-PLN-002")
+def test_road_user_beyond_the_edges_does_not_hold_the_ego() -> None:
+    """A car alongside in the right lane does not stop an in-lane evasion from returning."""
+    th, v, x_a = 0.12, 20.0, -VEHICLE.cg_to_front - VEHICLE.lr
+    walker = Target(
+        4,
+        35.3,
+        -1.4,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.4,
+        0.6,
+        math.pi / 2,
+        ObjectClass.PEDESTRIAN,
+        MotionClass.STATIONARY,
+        35.0,
+    )
+    ped = hazard_window(4, ObstacleMotion.from_target(walker), x_a, v, EGO, th, 5.0)
+    beside = hazard_window(5, _car(5, x_a + 1.0, -3.5, v), x_a, v, EGO, th, 5.0)
+    assert ped is not None and beside is not None and math.isinf(beside.t_exit)
+    c = build_corridor(T, 1, 0.0, 0.0, (-1.75, 1.75), (ped, beside), EGO, th, 0.1, 0.05)
+    assert c.blocked == ""
+    assert c.hold.sum() == math.ceil(ped.t_exit / 0.1) - math.floor(ped.t_enter / 0.1) + 1
+    planner = EvasionPlannerQP(PlannerConfig(), VEHICLE)
+    ego = EgoState(0.0, -VEHICLE.cg_to_front, 0.0, 0.0, v, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    car = Target(
+        5,
+        -1.0,
+        -3.5,
+        v,
+        0.0,
+        0.0,
+        0.0,
+        4.5,
+        1.9,
+        0.0,
+        ObjectClass.CAR,
+        MotionClass.SAME_DIRECTION,
+        -3.0,
+    )
+    result = planner.plan(ego, (walker, car), RoadInfo(3.5, 1, 1, 1.0))
+    in_lane_left = next(c for c in planner.candidates if c.kind == "in_lane" and c.side > 0)
+    assert in_lane_left.solution is not None, in_lane_left.reason
+    assert result.feasible
