@@ -6,6 +6,12 @@ returns to its centre, builds each drivable area (`controller.corridor`), drops 
 closed, solves the rest (`controller.path_qp`) and keeps the cheapest feasible path. A closed
 area or an infeasible QP is "no path", with the reason; the decision layer then brakes.
 
+An evasion within the lane is how the paper's oncoming case (Table 3, Figs. 20-21) is read
+here: the oncoming car reaches 1 m across the centre line into the ego lane (its near edge at
+y = 0.75 m for 3.5 m lanes), it occupies its own lane so a lane change to the left is not free,
+the road has no lane to the right, and the ego moves right within its lane until the car has
+passed, then back to the lane centre (the paper's "merging" phase).
+
 `EvasionPlannerQP.replan` re-solves the chosen evasion at a fixed rate (`replan_period`) from
 the previous plan's state at the current time (continuity: no jump in y, v_y, a_y), or from the
 measured state when the ego has drifted more than `replan_reset` from it, warm-started from

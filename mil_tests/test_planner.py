@@ -214,6 +214,11 @@ def test_no_path_gives_the_reason() -> None:
     )
     assert not result.feasible and result.plan is None
     assert "cannot move" in result.reason or "closes" in result.reason
+    start = planner._start_from(ego_state(25.0, VEHICLE))
+    for cand in planner.candidates:  # what the pre-check refuses, clarabel finds infeasible
+        if not cand.corridor.blocked:
+            lower, upper = planner._bounds(start, cand.corridor, ROAD.mu_estimate)
+            assert not _clarabel_feasible(lower, upper, PlannerConfig().dt), cand.reason
     # the only other lane is taken by a car alongside
     beside = Target(
         2,
