@@ -13,12 +13,12 @@ braking brakes at ``a_max`` to standstill; critical risk found while not braking
 for an evasive path and steers along it, or brakes at ``a_max`` (pre-crash) when there is none.
 Braking and steering start at once. De-escalation needs the risk to stay below the mode's level
 for `hold_time`, measured with thresholds widened by the hysteresis, and a warning waits until
-normal driving has lasted `hold_time`, so a noisy target cannot make the mode chatter. Once
-braking, the system brakes to standstill unless the threat itself goes away (it leaves the
-corridor or the ego no longer closes on it), and a car braked to a stop is held there until the
-driver takes over. A finished lane change returns to normal driving. A driver input beyond its
-threshold hands control back in any mode, and the system stays out until the driver has let go
-and the risk has cleared.
+normal driving has lasted `hold_time`, so a noisy target cannot make the mode chatter. Braking
+at ``a_min`` goes on to standstill unless the threat itself goes away (it leaves the corridor or
+the ego no longer closes on it); full and pre-crash braking always go on to standstill, and a car
+braked to a stop is held there until the driver takes over. A finished lane change returns to
+normal driving. A driver input beyond its threshold hands control back in any mode, and the
+system stays out until the driver has let go and the risk has cleared.
 """
 
 from __future__ import annotations
@@ -296,7 +296,9 @@ class DecisionStateMachine:
         if self._hold or v_ego < self._cfg.standstill_speed:
             self._hold = True
             return self._stay("standstill hold until the driver takes over")
-        if self._mode is Mode.BRAKE and risk.level is RiskLevel.CRITICAL:
+        if self._mode is not Mode.BRAKE:
+            return self._stay("braking at a_max to standstill")
+        if risk.level is RiskLevel.CRITICAL:
             return self._enter(t, Mode.FULL_BRAKE, f"{risk.worst.reason}: L <= L_s while braking")
         if self._released(t, risk.worst is None):
             return self._enter(t, Mode.NORMAL, "no threat left")

@@ -282,6 +282,22 @@ def test_braking_releases_when_the_risk_has_gone_not_in_the_hysteresis_band():
     assert released == pytest.approx(2.01 + CFG.hold_time, abs=1.5 * DT)
 
 
+@pytest.mark.req("CA-DEC-003")
+@pytest.mark.parametrize("feasible", [None, False], ids=["full-brake", "precrash"])
+def test_full_and_precrash_braking_go_on_to_standstill_when_the_threat_goes(feasible):
+    machine = DecisionStateMachine(CFG)
+    d = safety_distances(MotionClass.STATIONARY, 20.0, 0.0, 0.0, 4.0, 7.0, CFG.timing)
+    if feasible is None:
+        step(machine, 0.0, 20.0, [target(d.L_b - 1.0)])
+    step(machine, DT, 20.0, [target(d.L_s - 1.0)], planner=FakePlanner(False))
+    mode = machine.mode
+    assert mode is (Mode.FULL_BRAKE if feasible is None else Mode.PRECRASH)
+    for k in range(2, 300):  # the threat has gone (it left the corridor): still braking
+        assert step(machine, k * DT, 10.0, []).mode is mode
+    decision = step(machine, 3.0, 0.05, [])
+    assert decision.mode is mode and decision.standstill_hold
+
+
 @pytest.mark.req("CA-DEC-006")
 @pytest.mark.parametrize("seed", range(4))
 @pytest.mark.parametrize(
