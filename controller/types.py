@@ -145,7 +145,9 @@ class Plan:
 
     `side` is +1 for an evasion to the left, -1 to the right. `corridor_min`/`corridor_max`
     are the drivable area's bounds per sample; `hazard_windows` are (t_start, t_end, track_id).
-    A lane-keeping reference is a Plan with constant y and side 0.
+    A lane-keeping reference is a Plan with constant y and side 0. All samples describe the
+    ego's centre of gravity; `heading` is the yaw of the planner's kinematic car (no rear slip),
+    so tracking measures its heading error against the direction of the path instead.
     """
 
     t: np.ndarray
@@ -180,7 +182,7 @@ class EvasionPlanner(Protocol):
 class LateralOutput:
     steering_wheel_angle: float
     lateral_error: float  # ego CG minus path, normal to the path, m
-    heading_error: float  # ego yaw minus path heading, rad
+    heading_error: float  # ego yaw minus the direction of the CG path, rad
 
 
 class LateralTracker(Protocol):

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import os
+
+# Tiny matrices everywhere: OpenBLAS threads only spin against each other on 2 cores.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 from pathlib import Path
 
 import pytest
