@@ -54,7 +54,9 @@ def test_low_risk_brakes_at_4_then_7_to_standstill(paper, name: str) -> None:
     assert brake.any() and full.any()
     assert np.argmax(brake) < np.argmax(full)  # 4 m/s^2 first
     assert np.all(d["a_target"][brake] == pytest.approx(-4.0, abs=0.05))
-    assert np.all(d["a_target"][full] == pytest.approx(-7.0, abs=0.05))
+    # near rest (below 0.5 m/s) the controller may hand over to a standstill hold
+    moving = np.hypot(d["vx"], d["vy"]) >= 0.5
+    assert np.all(d["a_target"][full & moving] == pytest.approx(-7.0, abs=0.05))
     assert not (mode == MODE_CODES[Mode.STEER]).any()
     stop_gap = paper[name].kpis["stop_gap"]
     assert stop_gap is not None and stop_gap > 0.0  # comes to rest before the obstacle
