@@ -90,6 +90,37 @@ EGO_CHANNELS: tuple[Channel, ...] = (
 )
 
 
+_WHEELS = ("fl", "fr", "rl", "rr")
+_PLANT_SCALARS = (
+    ("roll", "rad", "sprung-body roll angle (positive: right side down)"),
+    ("pitch", "rad", "sprung-body pitch angle (positive: nose down)"),
+    ("heave", "m", "sprung-body vertical displacement from static equilibrium"),
+    ("brake_decel_level", "m/s^2", "deceleration level the brake system has built up"),
+)
+_PLANT_WHEELS = (
+    ("wheel_speed", "rad/s", "wheel spin rate"),
+    ("fz", "N", "vertical tire force"),
+    ("slip_ratio", "1", "longitudinal slip ratio"),
+    ("slip_angle", "rad", "tire slip angle"),
+    ("fx", "N", "longitudinal tire force, wheel frame"),
+    ("fy", "N", "lateral tire force, wheel frame"),
+    ("brake_torque", "N m", "brake torque after ABS"),
+)
+
+
+def plant_channels(outputs: Any) -> tuple[tuple[str, int | None, Channel], ...]:
+    """The plant's further outputs that `outputs` has: (attribute, wheel index, channel)."""
+    out: list[tuple[str, int | None, Channel]] = []
+    for attr, unit, text in _PLANT_SCALARS:
+        if hasattr(outputs, attr):
+            out.append((attr, None, Channel(attr, unit, f"plant: {text}")))
+    for attr, unit, text in _PLANT_WHEELS:
+        if hasattr(outputs, attr):
+            for i, w in enumerate(_WHEELS):
+                out.append((attr, i, Channel(f"{attr}_{w}", unit, f"plant: {text}, {w.upper()}")))
+    return tuple(out)
+
+
 def actor_channels(name: str) -> tuple[Channel, ...]:
     return (
         Channel(f"{name}.x", "m", f"{name}: footprint centre, road x"),
@@ -198,11 +229,16 @@ def simulate(
     monitor = CollisionMonitor(
         geometry.length, geometry.width, scenario.actors, config.collision_step
     )
-    channels = EGO_CHANNELS + tuple(c for a in scenario.actors for c in actor_channels(a.name))
+    extra = plant_channels(plant.outputs)
+    channels = (
+        EGO_CHANNELS
+        + tuple(c for _, _, c in extra)
+        + tuple(c for a in scenario.actors for c in actor_channels(a.name))
+    )
     rows: dict[str, list[float]] = {c.name: [] for c in channels}
     plans: list[tuple[float, Plan]] = []
     ego = _ego_state(0.0, plant.outputs)
-    side_slip = plant.outputs.side_slip
+    out = plant.outputs
     cmd = ActuatorCommand(0.0, 0.0, 0.0)
     diag = Diagnostics(mode=Mode.NORMAL, reason="not started")
     detected: set[int] = set()
@@ -247,7 +283,7 @@ def simulate(
             ego.ay,
             ego.road_wheel_angle,
             ego.steering_wheel_angle,
-            side_slip,
+            out.side_slip,
             x_front,
             mu_f,
             cmd.steering_wheel_angle,
@@ -271,6 +307,9 @@ def simulate(
         )
         for ch, v in zip(EGO_CHANNELS, values, strict=True):
             rows[ch.name].append(float(v))
+        for attr, wheel, ch in extra:
+            v = getattr(out, attr)
+            rows[ch.name].append(float(v if wheel is None else v[wheel]))
         for i, (a, gap) in enumerate(zip(actors, gaps, strict=True)):
             st, name = a.state, a.spec.name
             rows[f"{name}.x"].append(st.x)
@@ -295,7 +334,6 @@ def simulate(
         )
         k += 1
         ego = _ego_state(k * h, out)
-        side_slip = out.side_slip
         before = [a.state for a in actors]
         for a in actors:
             a.advance(h)
