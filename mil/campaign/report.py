@@ -91,13 +91,15 @@ def _base_friction(scenario: str) -> float:
         return 1.0
 
 
+def _is_gap(path: str) -> bool:
+    return path.split(".")[-1] == "gap"
+
+
 def _limit_axes(x: str, y: str) -> str | None:
     """'xy' when x is the ego speed and y a gap, 'yx' the other way round, None otherwise."""
-    is_speed = lambda p: p == "ego.speed"  # noqa: E731
-    is_gap = lambda p: p.split(".")[-1] == "gap"  # noqa: E731
-    if is_speed(x) and is_gap(y):
+    if x == "ego.speed" and _is_gap(y):
         return "xy"
-    if is_speed(y) and is_gap(x):
+    if y == "ego.speed" and _is_gap(x):
         return "yx"
     return None
 
