@@ -94,7 +94,6 @@ PAPER_NUMBERS: tuple[PaperNumber, ...] = (
     PaperNumber("front-car-brake-high", "L_w", None, "m", _NO_LW),
     PaperNumber("front-car-brake-high", "L_b", 75.7, "m", _WHY_THRESHOLD),
     PaperNumber("front-car-brake-high", "L_s", 42.3, "m", _WHY_THRESHOLD),
-    PaperNumber("front-car-brake-high", "L_s_peak", 42.3, "m", _WHY_PEAK),
     PaperNumber("front-car-brake-high", "trigger_gap", 26.0, "m", _WHY_TRIGGER),
     PaperNumber("front-car-brake-high", "max_abs_ay", 2.6, "m/s^2", _WHY_AY),
     PaperNumber("front-car-brake-high", "max_lateral_error", 0.1, "m", _WHY_BOUND, True),

@@ -61,7 +61,8 @@ def test_differences_are_stated_in_the_notes() -> None:
     assert rows["max_heading_error"]["note"].startswith("meets the paper's bound 0.01 rad")
     assert rows["L_b"]["note"].startswith("-5.7 m (-7.5 %)")
     assert rows["L_w"]["paper"] is None and rows["L_w"]["ours"] == 90.0
-    assert rows["L_s_peak"]["ours"] == 44.0 and rows["L_s_peak"]["note"].startswith("+1.7 m")
+    low = {r["quantity"]: r for r in comparison_rows({"front-car-brake-low": kpis})}
+    assert low["L_s_peak"]["ours"] == 44.0 and low["L_s_peak"]["note"].startswith("+1.7 m")
     braked = kpis | {"maneuver": "brake"}
     rows = {r["quantity"]: r for r in comparison_rows({"front-car-brake-high": braked})}
     assert rows["maneuver"]["note"] == "DIFFERS from the paper's steer"
