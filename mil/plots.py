@@ -40,6 +40,7 @@ STYLE = {
     "svg.hashsalt": "mil-bench",
 }
 FOOTPRINT_EVERY = 0.5  # s
+LABEL_EVERY = 4  # footprints between time labels
 MAX_REPLANS = 12  # replanned paths drawn, thinned evenly
 
 
@@ -136,11 +137,32 @@ def topview(scenario: Scenario, rec: Recording, geometry: EgoGeometry, out: Path
                     zorder=3,
                 )
             )
+            label_it = j % LABEL_EVERY == 0
+            if label_it:
+                ax.annotate(
+                    f"{d['t'][i]:g} s",
+                    (d["x_front"][i], d["y"][i]),
+                    fontsize=6,
+                    color=EGO,
+                    xytext=(0, -9),
+                    textcoords="offset points",
+                    ha="right",
+                )
             for a in scenario.actors:
                 n = a.name
                 pts = corners(
                     d[f"{n}.x"][i], d[f"{n}.y"][i], d[f"{n}.heading"][i], a.length, a.width
                 )
+                if label_it:
+                    ax.annotate(
+                        f"{d['t'][i]:g} s",
+                        (d[f"{n}.x"][i], d[f"{n}.y"][i]),
+                        fontsize=6,
+                        color=ACTOR,
+                        xytext=(0, 7),
+                        textcoords="offset points",
+                        ha="center",
+                    )
                 seen = d[f"{n}.revealed"][i] > 0.5
                 ax.add_patch(
                     Polygon(
