@@ -4,11 +4,36 @@ Each of the seven runs is simulated once, without plots or files, on one reused 
 the wall time is the loop's alone (plant, actors, sensor, controller, collision check, recorder),
 not the FMU build or the controller's construction. `rtf` is per wall second as DESIGN.md asks;
 `rtf_cpu` per second of this process's CPU time, the same figure on a machine shared with others.
+Where the OS allows it (Linux), the process is pinned to one CPU while it measures, so threaded
+numerics cannot borrow a second core.
 """
 
 from __future__ import annotations
 
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
+
+
+def _threads() -> list[int]:
+    """Every thread of this process (affinity is per thread on Linux)."""
+    return [int(tid) for tid in os.listdir("/proc/self/task")]
+
+
+@contextmanager
+def _one_core() -> Iterator[None]:
+    if not (hasattr(os, "sched_setaffinity") and os.path.isdir("/proc/self/task")):
+        yield
+        return
+    cpus = os.sched_getaffinity(0)
+    for tid in _threads():
+        os.sched_setaffinity(tid, {min(cpus)})
+    try:
+        yield
+    finally:
+        for tid in _threads():
+            os.sched_setaffinity(tid, cpus)
 
 
 def run(names: tuple[str, ...] | None = None) -> dict[str, Any]:
@@ -22,7 +47,8 @@ def run(names: tuple[str, ...] | None = None) -> dict[str, Any]:
     plant = Plant(ensure_fmu(), vehicle="sedan")
     out: dict[str, Any] = {}
     for name in names or PAPER_RUNS:
-        k = run_scenario(load_scenario(name), plant=plant, plots=False).kpis
+        with _one_core():
+            k = run_scenario(load_scenario(name), plant=plant, plots=False).kpis
         out[name] = {
             "rtf": k["sim_time"] / k["wall_time"],
             "rtf_cpu": k["sim_time"] / k["cpu_time"],
