@@ -235,7 +235,8 @@ def simulate(
         + tuple(c for _, _, c in extra)
         + tuple(c for a in scenario.actors for c in actor_channels(a.name))
     )
-    rows: dict[str, list[float]] = {c.name: [] for c in channels}
+    extra_fields = [(attr, wheel) for attr, wheel, _ in extra]
+    table: list[list[Any]] = []  # one row per sample, columns in `channels` order
     plans: list[tuple[float, Plan]] = []
     ego = _ego_state(0.0, plant.outputs)
     out = plant.outputs
@@ -305,21 +306,14 @@ def simulate(
             diag.heading_error,
             float(n_objects),
         )
-        for ch, v in zip(EGO_CHANNELS, values, strict=True):
-            rows[ch.name].append(float(v))
-        for attr, wheel, ch in extra:
+        row = list(values)
+        for attr, wheel in extra_fields:
             v = getattr(out, attr)
-            rows[ch.name].append(float(v if wheel is None else v[wheel]))
+            row.append(v if wheel is None else v[wheel])
         for i, (a, gap) in enumerate(zip(actors, gaps, strict=True)):
-            st, name = a.state, a.spec.name
-            rows[f"{name}.x"].append(st.x)
-            rows[f"{name}.y"].append(st.y)
-            rows[f"{name}.heading"].append(st.heading)
-            rows[f"{name}.speed"].append(st.speed)
-            rows[f"{name}.vy"].append(st.vy)
-            rows[f"{name}.gap"].append(gap)
-            rows[f"{name}.revealed"].append(float(a.revealed))
-            rows[f"{name}.detected"].append(float(i + 1 in detected))
+            st = a.state
+            row += (st.x, st.y, st.heading, st.speed, st.vy, gap, a.revealed, i + 1 in detected)
+        table.append(row)
         if done:
             break
         e0 = _footprint_sample(t, ego, geometry)
@@ -338,7 +332,8 @@ def simulate(
         for a in actors:
             a.advance(h)
         monitor.check(e0, _footprint_sample(k * h, ego, geometry), before)
-    data = {name: np.asarray(v, dtype=np.float64) for name, v in rows.items()}
+    columns = np.asarray(table, dtype=np.float64).reshape(len(table), len(channels)).T
+    data = {c.name: columns[j].copy() for j, c in enumerate(channels)}
     return Recording(channels, data, tuple(plans), monitor.contact, monitor.min_distance)
 
 
