@@ -179,3 +179,15 @@ def test_same_inputs_give_bit_identical_recordings() -> None:
         assert np.array_equal(a.data[name].view(np.int64), b.data[name].view(np.int64)), name
     c, _ = _sim(replace(base, sensor=replace(base.sensor, seed=2)), BrakeWhenClose(gap=40.0))
     assert not np.array_equal(a.data["lead.detected"], c.data["lead.detected"])
+
+
+@pytest.mark.req("MIL-004")
+def test_free_driving_without_actors(tmp_path) -> None:
+    f = tmp_path / "free.toml"
+    f.write_text('name = "free"\nduration = 1.0\n[ego]\nspeed = 20.0\n')
+    s = load_scenario(f)
+    rec, _ = _sim(s, BrakeWhenClose())
+    k = compute_kpis(s, rec, wall_time=0.0)
+    assert k["final_gap"] is None and k["min_distance"] is None and k["maneuver"] == "none"
+    assert k["collision"] is False and k["first_intervention"] is None
+    assert rec.data["x"][-1] == pytest.approx(-GEOMETRY.cg_to_front + 20.0)
