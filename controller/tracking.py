@@ -122,9 +122,9 @@ class _Track:
         state = np.array([meas.z[0], vx0, 0.0, meas.z[1], vy0, 0.0])
         axis_var = [cfg.sigma_position**2, sv**2, cfg.init_sigma_accel**2]
         cov = np.diag(axis_var + axis_var)
-        self.states = [state, state.copy()]
-        self.covs = [cov, cov.copy()]
-        self.mu = np.array([0.5, 0.5])  # steady, manoeuvre
+        self.states = np.stack([state, state])  # (model, 6): steady, manoeuvre
+        self.covs = np.stack([cov, cov])  # (model, 6, 6)
+        self.mu = np.array([0.5, 0.5])  # model weights
         self.take_attributes(meas)
 
     def take_attributes(self, meas: _Measurement) -> None:
@@ -170,6 +170,7 @@ class Tracker:
             self._h[0, 0] = self._h[1, 3] = 1.0
             self._r = np.diag([config.sigma_position**2] * 2)
         self._gate = float(chi2.ppf(config.gate_probability, self._h.shape[0]))
+        self._models: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -178,11 +179,7 @@ class Tracker:
         self._next_id = 1
         self._poses: list[tuple[float, float, float, float]] = []  # t, bumper x, y, yaw
         self._t: float | None = None
-
-    @property
-    def gate(self) -> float:
-        """The chi-square gate on the squared Mahalanobis distance of an innovation."""
-        return self._gate
+        self._predictions = {}
 
     def step(self, ego: EgoState, objects: tuple[SensedObject, ...]) -> tuple[TrackEstimate, ...]:
         """Fuse one object list; return the confirmed tracks predicted to ``ego.t``."""
@@ -190,6 +187,7 @@ class Tracker:
         if self._t is not None and t < self._t:
             raise ValueError(f"tracking: time went backwards from {self._t} s to {t} s")
         self._t = t
+        self._predictions: dict[tuple[int, float, float], tuple] = {}
         self._remember_pose(ego)
         measurements = [self._to_road(obj, t) for obj in objects]
         ids = [m.obj.id for m in measurements]
@@ -249,45 +247,65 @@ class Tracker:
         )
         return _Measurement(obj=obj, z=z, heading=yaw + obj.heading)
 
-    def _switch_matrix(self, dt: float) -> np.ndarray:
-        """Markov matrix of the two IMM models (steady, manoeuvre) over ``dt``."""
-        p_on = 1.0 - math.exp(-self._cfg.manoeuvre_onset_rate * dt)
-        p_off = 1.0 - math.exp(-self._cfg.manoeuvre_end_rate * dt)
-        return np.array([[1.0 - p_on, p_on], [p_off, 1.0 - p_off]])
+    def _motion_model(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Transition, per-model process noise and IMM switching matrix over ``dt`` (cached)."""
+        model = self._models.get(dt)
+        if model is None:
+            cfg = self._cfg
+            q = np.stack(
+                [
+                    _process_noise(dt, k * cfg.jerk_psd_long, k * cfg.jerk_psd_lat)
+                    for k in (1.0, cfg.manoeuvre_psd_factor)
+                ]
+            )
+            p_on = 1.0 - math.exp(-cfg.manoeuvre_onset_rate * dt)
+            p_off = 1.0 - math.exp(-cfg.manoeuvre_end_rate * dt)
+            switch = np.array([[1.0 - p_on, p_on], [p_off, 1.0 - p_off]])
+            if len(self._models) > 256:
+                self._models.clear()
+            model = self._models[dt] = (_transition(dt), q, switch)
+        return model
 
     def _predicted_models(
         self, track: _Track, t: float
-    ) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
-        """Each model's state and covariance at ``t`` after IMM mixing, and the model weights."""
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each model's state (2, 6) and covariance (2, 6, 6) at ``t`` after IMM mixing, and the
+        model weights; cached for the track's current state."""
         dt = t - track.t
         if dt <= 0.0:
             return track.states, track.covs, track.mu
-        pi = self._switch_matrix(dt)
-        weights = pi.T @ track.mu
-        mix = pi * track.mu[:, None] / weights[None, :]
-        f = _transition(dt)
-        cfg = self._cfg
-        states, covs = [], []
-        for j, scale in enumerate((1.0, cfg.manoeuvre_psd_factor)):
-            x0 = sum(mix[i, j] * track.states[i] for i in range(2))
-            p0 = sum(
-                mix[i, j] * (track.covs[i] + np.outer(track.states[i] - x0, track.states[i] - x0))
-                for i in range(2)
-            )
-            q = _process_noise(dt, scale * cfg.jerk_psd_long, scale * cfg.jerk_psd_lat)
-            states.append(f @ x0)
-            covs.append(f @ p0 @ f.T + q)
+        key = (track.track_id, track.t, t)
+        cached = self._predictions.get(key)
+        if cached is not None:
+            return cached
+        f, q, switch = self._motion_model(dt)
+        weights = switch.T @ track.mu
+        mix = switch * track.mu[:, None] / weights[None, :]  # mix[i, j]: from model i into j
+        x0 = np.einsum("ij,ia->ja", mix, track.states)
+        d = track.states[None, :, :] - x0[:, None, :]  # d[j, i] = state i - mixed state j
+        p0 = np.einsum("ij,iab->jab", mix, track.covs) + np.einsum("ij,jia,jib->jab", mix, d, d)
+        states = np.einsum("ab,jb->ja", f, x0)
+        covs = np.einsum("ab,jbc,dc->jad", f, p0, f) + q
+        self._predictions[key] = (states, covs, weights)
         return states, covs, weights
 
     @staticmethod
     def _combined(
-        states: list[np.ndarray], covs: list[np.ndarray], weights: np.ndarray
+        states: np.ndarray, covs: np.ndarray, weights: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        x = sum(w * s for w, s in zip(weights, states, strict=True))
-        p = sum(
-            w * (c + np.outer(s - x, s - x)) for w, s, c in zip(weights, states, covs, strict=True)
-        )
+        x = weights @ states
+        d = states - x
+        p = np.einsum("j,jab->ab", weights, covs) + np.einsum("j,ja,jb->ab", weights, d, d)
         return x, p
+
+    def _innovations(
+        self, states: np.ndarray, covs: np.ndarray, meas: _Measurement
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per model: innovation (2, m) and its covariance (2, m, m)."""
+        h = self._h
+        nu = meas.z[: h.shape[0]] - np.einsum("ab,jb->ja", h, states)
+        s = np.einsum("ab,jbc,dc->jad", h, covs, h) + self._r
+        return nu, s
 
     def _distance2(self, track: _Track, meas: _Measurement) -> float:
         """Squared Mahalanobis distance of the innovation under the model that fits it best.
@@ -297,11 +315,8 @@ class Tracker:
         if meas.obj.t_measured < track.t:
             return math.inf
         states, covs, _ = self._predicted_models(track, meas.obj.t_measured)
-        h, z = self._h, meas.z[: self._h.shape[0]]
-        return min(
-            float((z - h @ x) @ np.linalg.solve(h @ p @ h.T + self._r, z - h @ x))
-            for x, p in zip(states, covs, strict=True)
-        )
+        nu, s = self._innovations(states, covs, meas)
+        return float(np.min(np.einsum("ja,ja->j", nu, np.linalg.solve(s, nu[..., None])[..., 0])))
 
     def _id_gate_passed(self, track: _Track, meas: _Measurement) -> bool:
         """Whether a measurement with the track's sensor id is close enough to be the same object.
@@ -345,24 +360,21 @@ class Tracker:
 
     def _update(self, track: _Track, meas: _Measurement) -> None:
         states, covs, weights = self._predicted_models(track, meas.obj.t_measured)
-        h, z = self._h, meas.z[: self._h.shape[0]]
-        eye = np.eye(6)
-        log_like = np.empty(2)
-        for j in range(2):
-            x, p = states[j], covs[j]
-            s = h @ p @ h.T + self._r
-            nu = z - h @ x
-            gain = np.linalg.solve(s, h @ p).T
-            joseph = eye - gain @ h
-            p = joseph @ p @ joseph.T + gain @ self._r @ gain.T
-            states[j] = x + gain @ nu
-            covs[j] = 0.5 * (p + p.T)
-            log_like[j] = -0.5 * (nu @ np.linalg.solve(s, nu) + math.log(np.linalg.det(s)))
+        h = self._h
+        nu, s = self._innovations(states, covs, meas)
+        gain = np.swapaxes(np.linalg.solve(s, np.einsum("ab,jbc->jac", h, covs)), 1, 2)
+        joseph = np.eye(6) - np.einsum("jab,bc->jac", gain, h)
+        covs = np.einsum("jab,jbc,jdc->jad", joseph, covs, joseph) + np.einsum(
+            "jab,bc,jdc->jad", gain, self._r, gain
+        )
+        states = states + np.einsum("jab,jb->ja", gain, nu)
+        d2 = np.einsum("ja,ja->j", nu, np.linalg.solve(s, nu[..., None])[..., 0])
+        log_like = -0.5 * (d2 + np.linalg.slogdet(s)[1])
         posterior = np.log(weights) + log_like
         posterior = np.exp(posterior - posterior.max())
         track.mu = np.maximum(posterior / posterior.sum(), 1e-6)
         track.mu /= track.mu.sum()
-        track.states, track.covs = states, covs
+        track.states, track.covs = states, 0.5 * (covs + np.swapaxes(covs, 1, 2))
         track.t = meas.obj.t_measured
         track.hits += 1
         track.take_attributes(meas)
