@@ -1,7 +1,7 @@
 """The files of one run, in its own folder.
 
-- `kpis.json`: the KPIs without `wall_time` and `cpu_time` (which change from run to run; they
-  go to `run.json`), so the same run gives a bit-identical file;
+- `kpis.json`: the KPIs without `wall_time` (which changes from run to run; it goes to
+  `run.json`), so the same run gives a bit-identical file;
 - `timeseries.csv`: one column per channel, every value written with its shortest exact
   representation (reading it back gives the same float64 bits);
 - `channels.json`: each channel's unit and description;
@@ -23,7 +23,7 @@ import numpy as np
 from mil.loop import Channel
 from mil.scenario import Scenario, scenario_to_toml
 
-VOLATILE_KPIS = ("wall_time", "cpu_time")
+VOLATILE_KPIS = ("wall_time",)
 MASTER = "time"  # asammdf's name for the master (time) channel it writes
 
 

@@ -27,6 +27,7 @@ class RunResult:
     geometry: EgoGeometry
     out_dir: Path | None = None
     files: tuple[Path, ...] = ()
+    cpu_time: float = 0.0  # s of this process's CPU over the loop (beside kpis["wall_time"])
 
     @property
     def timeseries(self) -> dict[str, np.ndarray]:
@@ -92,11 +93,11 @@ def run_scenario(
     start, cpu_start = time.perf_counter(), time.process_time()
     rec = simulate(scenario, plant, PlantInputs, ctrl, geometry, loop or LoopConfig())
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
-    kpis = compute_kpis(scenario, rec, wall) | {"cpu_time": cpu}
+    kpis = compute_kpis(scenario, rec, wall)
     files: list[Path] = []
     if out_dir is not None:
         files = save_run(out_dir, scenario, kpis, rec, geometry, plots)
-    return RunResult(scenario, kpis, rec, geometry, out_dir, tuple(files))
+    return RunResult(scenario, kpis, rec, geometry, out_dir, tuple(files), cpu)
 
 
 def save_run(

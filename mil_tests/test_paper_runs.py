@@ -146,5 +146,5 @@ def test_mil_run_json_prints_the_design_keys(
     assert kpis["maneuver"] in {"none", "warn", "brake", "steer", "precrash", "driver"}
     assert set(kpis["first_intervention"]) == {"t", "mode", "gap"}
     saved = json.loads((out / "kpis.json").read_text())
-    assert saved == {k: v for k, v in kpis.items() if k not in ("wall_time", "cpu_time")}
+    assert saved == {k: v for k, v in kpis.items() if k != "wall_time"}
     assert load_scenario(out / "scenario.toml") == load_scenario("oncoming")

@@ -48,10 +48,11 @@ def run(names: tuple[str, ...] | None = None) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for name in names or PAPER_RUNS:
         with _one_core():
-            k = run_scenario(load_scenario(name), plant=plant, plots=False).kpis
+            result = run_scenario(load_scenario(name), plant=plant, plots=False)
+        k = result.kpis
         out[name] = {
             "rtf": k["sim_time"] / k["wall_time"],
-            "rtf_cpu": k["sim_time"] / k["cpu_time"],
+            "rtf_cpu": k["sim_time"] / result.cpu_time,
             "sim_time": k["sim_time"],
             "wall_time": k["wall_time"],
             "collision": k["collision"],
