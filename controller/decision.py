@@ -62,6 +62,8 @@ class DecisionConfig:
     crossing_speed: float = 0.5  # m/s, lateral speed (dominating) that makes a crossing target
     emergency_decel: float = 2.0  # m/s^2, deceleration estimate that makes emergency braking
     emergency_decel_exit: float = 1.0  # m/s^2, emergency braking ends below this deceleration
+    emergency_accel_sigma: float = 1.5  # m/s^2, largest 1-sigma acceleration error to enter it
+    emergency_confirm_time: float = 0.05  # s, the deceleration must last this long to enter it
     # mode machine
     hold_time: float = 0.5  # s, a lower risk must last this long before a mode de-escalates
     hysteresis_distance: float = 1.0  # m, release only with the gap this much beyond a threshold
@@ -86,6 +88,7 @@ class DecisionConfig:
             "tau2",
             "t_driver",
             "conflict_time_margin",
+            "emergency_confirm_time",
             "closing_speed_min",
             "accel_horizon",
             "hold_time",

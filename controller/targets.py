@@ -16,7 +16,8 @@ not threats. Threats are ordered most urgent first (earliest conflict, then smal
 
 Motion classes follow the road frame: crossing when the lateral speed dominates, oncoming when
 moving against the ego, stationary when slow, emergency braking when the acceleration estimate
-says so (with hysteresis), same direction otherwise.
+says so (certain enough, not at track birth, for a confirmation time, and with hysteresis),
+same direction otherwise.
 """
 
 from __future__ import annotations
@@ -75,25 +76,37 @@ class TargetSelector:
 
     def reset(self) -> None:
         self._motion: dict[int, MotionClass] = {}
+        self._braking_since: dict[int, float] = {}
 
-    def classify(self, track: TrackEstimate) -> MotionClass:
-        """Motion class of a track relative to the ego lane (stateful: braking has hysteresis)."""
+    def classify(self, track: TrackEstimate, t: float) -> MotionClass:
+        """Motion class of a track at time ``t`` relative to the ego lane.
+
+        Stateful: emergency braking is entered once the (certain enough) deceleration estimate
+        has stayed beyond `emergency_decel` for `emergency_confirm_time`, and left only when it
+        falls below `emergency_decel_exit`.
+        """
         cfg = self._cfg
-        previous = self._motion.get(track.track_id)
+        key = track.track_id
+        previous = self._motion.get(key)
         if abs(track.vy) >= cfg.crossing_speed and abs(track.vy) >= abs(track.vx):
             motion = MotionClass.CROSSING
         elif track.vx <= -cfg.oncoming_speed:
             motion = MotionClass.ONCOMING
         elif track.vx < cfg.stationary_speed:
             motion = MotionClass.STATIONARY
+        elif previous is MotionClass.EMERGENCY_BRAKING and track.ax <= -cfg.emergency_decel_exit:
+            motion = MotionClass.EMERGENCY_BRAKING
         else:
-            braking_threshold = (
-                cfg.emergency_decel_exit
-                if previous is MotionClass.EMERGENCY_BRAKING
-                else cfg.emergency_decel
-            )
-            braking = track.ax <= -braking_threshold
-            motion = MotionClass.EMERGENCY_BRAKING if braking else MotionClass.SAME_DIRECTION
+            motion = MotionClass.SAME_DIRECTION
+            confident = track.cov[2, 2] <= cfg.emergency_accel_sigma**2
+            if confident and track.ax <= -cfg.emergency_decel:
+                since = self._braking_since.setdefault(key, t)
+                if t - since >= cfg.emergency_confirm_time - 1e-9:
+                    motion = MotionClass.EMERGENCY_BRAKING
+            else:
+                self._braking_since.pop(key, None)
+        if motion is not MotionClass.SAME_DIRECTION:
+            self._braking_since.pop(key, None)
         self._motion[track.track_id] = motion
         return motion
 
@@ -101,8 +114,9 @@ class TargetSelector:
         """All tracks as targets and the threats among them."""
         alive = {tr.track_id for tr in tracks}
         self._motion = {k: v for k, v in self._motion.items() if k in alive}
+        self._braking_since = {k: v for k, v in self._braking_since.items() if k in alive}
         front = ego_front_x(ego, self._vehicle)
-        targets = tuple(self._target(tr, front) for tr in tracks)
+        targets = tuple(self._target(tr, front, ego.t) for tr in tracks)
         threats = []
         for target in targets:
             ttc = self._time_to_conflict(target, ego, front)
@@ -111,7 +125,7 @@ class TargetSelector:
         threats.sort(key=lambda th: (th.time_to_conflict, th.target.gap, th.target.track_id))
         return TargetSelection(targets=targets, threats=tuple(threats))
 
-    def _target(self, track: TrackEstimate, front: float) -> Target:
+    def _target(self, track: TrackEstimate, front: float, t: float) -> Target:
         hx, _ = half_extents(track.length, track.width, track.heading)
         return Target(
             track_id=track.track_id,
@@ -125,7 +139,7 @@ class TargetSelector:
             width=track.width,
             heading=track.heading,
             cls=track.cls,
-            motion=self.classify(track),
+            motion=self.classify(track, t),
             gap=track.x - hx - front,
         )
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -121,7 +122,8 @@ def test_motion_classes():
         MotionClass.CROSSING: pedestrian(5, 30.0, -2.0),
     }
     for expected, tr in cases.items():
-        assert selector.classify(tr) is expected, expected
+        selector.classify(tr, 0.0)
+        assert selector.classify(tr, 1.0) is expected, expected
 
 
 @pytest.mark.req("CA-DEC-002")
@@ -129,10 +131,22 @@ def test_emergency_braking_class_has_hysteresis():
     cfg = DecisionConfig()
     selector = TargetSelector(cfg, VEHICLE)
     middle = 0.5 * (cfg.emergency_decel + cfg.emergency_decel_exit)
-    sequence = [-0.5, -middle, -3.0, -middle, -0.5 * cfg.emergency_decel_exit]
-    got = [selector.classify(track(1, 50.0, 0.0, vx=16.7, ax=a)) for a in sequence]
+    wait = cfg.emergency_confirm_time
+    sequence = [
+        (0.0, -0.5), (0.1, -middle), (0.2, -3.0), (0.2 + 0.5 * wait, -3.0), (0.2 + wait, -3.0),
+        (0.5, -middle), (0.6, -0.5 * cfg.emergency_decel_exit), (0.7, -3.0),
+    ]  # fmt: skip
+    got = [selector.classify(track(1, 50.0, 0.0, vx=16.7, ax=a), t) for t, a in sequence]
     b, s = MotionClass.EMERGENCY_BRAKING, MotionClass.SAME_DIRECTION
-    assert got == [s, s, b, b, s]
+    assert got == [s, s, s, s, b, b, s, s]
+
+
+@pytest.mark.req("CA-DEC-002")
+def test_an_uncertain_acceleration_estimate_is_not_emergency_braking():
+    """At track birth the acceleration is barely known: a large estimate must not class it."""
+    selector = TargetSelector(DecisionConfig(), VEHICLE)
+    young = dataclasses.replace(track(1, 50.0, 0.0, vx=16.7, ax=-5.0), cov=np.eye(6) * 4.0)
+    assert all(selector.classify(young, t) is MotionClass.SAME_DIRECTION for t in (0.0, 0.5, 1.0))
 
 
 @pytest.mark.req("CA-DEC-001")

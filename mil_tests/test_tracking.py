@@ -131,7 +131,7 @@ def test_lead_braking_at_7_is_emergency_braking_within_half_a_second(seed, laten
     classes = {}
     for t, est in run([braking_lead(t_brake)], 3.0, seed=seed, latency=latency):
         if est:
-            classes[round(t, 2)] = selector.classify(est[0])
+            classes[round(t, 2)] = selector.classify(est[0], t)
     before = [m for t, m in classes.items() if 0.5 <= t < t_brake]
     assert before and all(m is MotionClass.SAME_DIRECTION for m in before)
     onset = min(t for t, m in classes.items() if m is MotionClass.EMERGENCY_BRAKING)
