@@ -124,7 +124,7 @@ def test_twenty_percent_dropouts_lose_no_track(seed):
 
 @pytest.mark.req("CA-TRK-003")
 @pytest.mark.parametrize("latency", [0.0, 0.05])
-@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("seed", range(5))
 def test_lead_braking_at_7_is_emergency_braking_within_half_a_second(seed, latency):
     selector = TargetSelector(DecisionConfig(), VEHICLE)
     t_brake = 2.0
@@ -132,7 +132,7 @@ def test_lead_braking_at_7_is_emergency_braking_within_half_a_second(seed, laten
     for t, est in run([braking_lead(t_brake)], 3.0, seed=seed, latency=latency):
         if est:
             classes[round(t, 2)] = selector.classify(est[0], t)
-    before = [m for t, m in classes.items() if 0.5 <= t < t_brake]
+    before = [m for t, m in classes.items() if t < t_brake]  # from the track's birth on
     assert before and all(m is MotionClass.SAME_DIRECTION for m in before)
     onset = min(t for t, m in classes.items() if m is MotionClass.EMERGENCY_BRAKING)
     assert t_brake < onset <= t_brake + 0.5, onset
