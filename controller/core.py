@@ -174,6 +174,10 @@ class Controller:
             yaw=ego.yaw,
             vx=ego.vx,
             vy=ego.vy,
+            yaw_rate=ego.yaw_rate,
+            ax=ego.ax,
+            ay=ego.ay,
+            road_wheel_angle=ego.road_wheel_angle,
             steering_wheel_angle=ego.steering_wheel_angle,
         )
         if self._t is not None and ego.t < self._t:
