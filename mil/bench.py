@@ -10,7 +10,7 @@ import argparse
 import importlib
 import json
 
-SECTIONS: tuple[str, ...] = ("closed_loop", "campaign", "envelope", "planner", "mpc", "plant")
+SECTIONS: tuple[str, ...] = ("plant", "planner", "mpc", "closed_loop", "campaign", "envelope")
 
 
 def run_sections(only: list[str] | None) -> dict:

@@ -9,7 +9,14 @@ import sys
 from mil.errors import UserError
 
 # Each module defines register(subparsers) which adds its parser(s) with set_defaults(func=...).
-COMMANDS: tuple[str, ...] = ("mil.bench", "mil.cmd_trace", "mil.cmd_campaign", "mil.cmd_run", "mil.cmd_identify", "mil.cmd_fmu")
+COMMANDS: tuple[str, ...] = (
+    "mil.cmd_run",
+    "mil.cmd_campaign",
+    "mil.cmd_fmu",
+    "mil.cmd_identify",
+    "mil.cmd_trace",
+    "mil.bench",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
