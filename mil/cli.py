@@ -20,7 +20,9 @@ COMMANDS: tuple[str, ...] = (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="mil", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="mil", description="Model-in-the-loop bench for the collision-avoidance controller."
+    )
     subparsers = parser.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
         importlib.import_module(name).register(subparsers)
