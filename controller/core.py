@@ -119,6 +119,8 @@ class Controller:
         self._evasion: Plan | None = None
         self._plan_t = 0.0
         self._left_plan_end = False
+        self._keep: Plan | None = None
+        self._keep_lane = (math.nan, math.nan)
 
     @property
     def mode(self) -> Mode:
@@ -233,6 +235,19 @@ class Controller:
         )
         return settled or ego.t - self._plan_t >= float(plan.t[-1] - plan.t[0])
 
+    def _lane_keeping(self, ego: EgoState, lane_centre: float, lane_width: float) -> Plan:
+        """The lane-keeping plan, made anew when the lane changes or the ego has passed its
+        middle (in time or along x). In between it is the same straight line, and reusing it
+        spares the lateral tracker a new path frame every cycle."""
+        plan = self._keep
+        if plan is not None and self._keep_lane == (lane_centre, lane_width):
+            mid = plan.t.size // 2
+            if ego.t < plan.t[mid] and ego.x < plan.x[mid]:
+                return plan
+        self._keep = lane_keeping_plan(ego, lane_centre, lane_width, self._cfg)
+        self._keep_lane = (lane_centre, lane_width)
+        return self._keep
+
     def _command(
         self,
         mode: Mode,
@@ -254,7 +269,7 @@ class Controller:
             a_target = -min(cfg.steer_decel, ax_limit)
         else:
             lane_centre = self._lane * road.lane_width
-            plan = lane_keeping_plan(ego, lane_centre, road.lane_width, cfg)
+            plan = self._lane_keeping(ego, lane_centre, road.lane_width)
             ax_limit = mu_g
             decel = {Mode.BRAKE: risk.a_min, Mode.FULL_BRAKE: risk.a_max, Mode.PRECRASH: risk.a_max}
             a_target = -decel.get(mode, 0.0)
