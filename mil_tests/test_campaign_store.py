@@ -152,23 +152,42 @@ def test_csv_export_has_one_line_per_row_with_params_and_kpis(tmp_path):
         assert line["kpi:collision"] == str(row.kpis["collision"])
 
 
-@pytest.mark.req("CMP-007")
-def test_parquet_export_needs_pyarrow_or_writes_the_rows(tmp_path):
+def _numeric_store(tmp_path) -> Store:
     path, db = write_campaign(tmp_path, "kpis"), tmp_path / "c.sqlite"
     store = Store(db)
     with LocalExecutor(FunctionJob("campaign_numeric:kpis"), workers=1) as ex:
         run_campaign(load_campaign(str(path)), store, ex, None, stream=io.StringIO())
+    return store
+
+
+@pytest.mark.req("CMP-007")
+def test_parquet_export_holds_every_run_with_its_parameters_and_kpis(tmp_path):
+    import pyarrow.parquet as pq
+
     from mil.campaign.store import export_parquet
 
-    try:
-        import pyarrow.parquet as pq
-    except ImportError:
-        with pytest.raises(UserError, match="--parquet needs pyarrow"):
-            export_parquet(store.rows(), tmp_path / "r.parquet")
-        return
-    export_parquet(store.rows(), tmp_path / "r.parquet")
-    table = pq.read_table(tmp_path / "r.parquet")
-    assert table.num_rows == 60
+    store = _numeric_store(tmp_path)
+    rows = store.rows()
+    export_parquet(rows, tmp_path / "r.parquet")
+    table = pq.read_table(tmp_path / "r.parquet").to_pylist()
+    assert len(table) == len(rows) == 60
+    by_run = {line["run_id"]: line for line in table}
+    for row in rows:
+        line = by_run[row.run_id]
+        assert line["verdict"] == row.verdict
+        assert line["param:ego.speed"] == row.params["ego.speed"]
+        assert line["kpi:final_gap"] == row.kpis["final_gap"]
+
+
+@pytest.mark.req("CMP-007")
+def test_parquet_export_without_pyarrow_says_what_to_install(tmp_path, monkeypatch):
+    from mil.campaign.store import export_parquet
+
+    store = _numeric_store(tmp_path)
+    monkeypatch.setitem(sys.modules, "pyarrow", None)
+    monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
+    with pytest.raises(UserError, match="--parquet needs pyarrow"):
+        export_parquet(store.rows(), tmp_path / "r.parquet")
 
 
 @pytest.mark.req("CMP-008")
