@@ -12,10 +12,12 @@ the path in steady cornering).
 The continuous model is built with `control.ss`, discretised by zero-order hold with
 `control.c2d` at the prediction step; the terminal cost is the `control.dlqr` Riccati matrix.
 
-Speed scheduling: the models (and their terminal costs) are computed once, for a grid of speed
-bands; one OSQP problem is set up once and, when the speed enters another band, only its matrix
-values are updated (same sparsity), so there is never a new setup in the loop. Each solve is
-warm-started from the previous solution shifted by one controller period.
+Speed scheduling: the models (and their terminal costs) are computed for a grid of speed bands,
+each on its first use (a module-level cache keeps them per configuration, so later controllers
+of the same configuration find them ready); one OSQP problem is set up once and, when the speed
+enters another band, only its matrix values are updated (same sparsity), so there is never a new
+setup in the loop. Each solve is warm-started from the previous solution shifted by one
+controller period.
 """
 
 from __future__ import annotations
@@ -151,12 +153,18 @@ def _steady_state(sys: control.StateSpace) -> tuple[np.ndarray, float]:
     return x, float(delta)
 
 
-@functools.lru_cache(maxsize=16)
-def band_models(cfg: LateralMpcConfig, vehicle: VehicleConfig) -> tuple[_BandModel, ...]:
-    """The speed schedule: one model per band. Cached per (config, vehicle), read-only."""
-    n_bands = int(math.floor((cfg.speed_max - cfg.speed_min) / cfg.speed_band)) + 1
-    speeds = cfg.speed_min + cfg.speed_band * np.arange(n_bands)
-    return tuple(_band_model(cfg, vehicle, float(v)) for v in speeds)
+def band_count(cfg: LateralMpcConfig) -> int:
+    """Number of bands of the speed schedule (band i is at speed_min + i * speed_band)."""
+    return int(math.floor((cfg.speed_max - cfg.speed_min) / cfg.speed_band)) + 1
+
+
+@functools.lru_cache(maxsize=1024)
+def band_model(cfg: LateralMpcConfig, vehicle: VehicleConfig, index: int) -> _BandModel:
+    """Band `index` of the speed schedule, computed on first use and cached per (config,
+    vehicle, index), read-only: a controller builds only the bands its runs reach."""
+    if not 0 <= index < band_count(cfg):
+        raise ValueError(f"speed band {index} outside 0..{band_count(cfg) - 1}")
+    return _band_model(cfg, vehicle, cfg.speed_min + cfg.speed_band * index)
 
 
 def _state_weights(cfg: LateralMpcConfig) -> np.ndarray:
@@ -223,7 +231,7 @@ class LateralMpc:
         self._rate_step = config.rate_margin * vehicle.steering_rate_limit * config.model_dt
         self._rate_cycle = config.rate_margin * vehicle.steering_rate_limit * config.dt
         self._angle_max = config.angle_margin * vehicle.max_road_wheel_angle
-        self._bands = band_models(config, vehicle)
+        self._bands: list[_BandModel | None] = [None] * band_count(config)
         self._triu = _upper_triangle_csc(self._n)
         self.reset()
 
@@ -245,12 +253,19 @@ class LateralMpc:
         i = round((min(max(speed, cfg.speed_min), cfg.speed_max) - cfg.speed_min) / cfg.speed_band)
         return min(int(i), len(self._bands) - 1)
 
+    def _band_model(self, index: int) -> _BandModel:
+        """The band's model, from the module cache on this controller's first use of it."""
+        model = self._bands[index]
+        if model is None:
+            model = self._bands[index] = band_model(self.config, self.vehicle, index)
+        return model
+
     # ---- the QP in u: box on the angle, bounds on the step between commands ----------------
     def _setup(self) -> None:
         n = self._n
         self._band = self._band_index(25.0)
         rows, cols, indptr = self._triu
-        h = self._bands[self._band].hessian
+        h = self._band_model(self._band).hessian
         hessian = sp.csc_matrix((h[rows, cols], rows, indptr), shape=(n, n))
         diff = np.eye(n) - np.eye(n, k=-1)
         a = sp.csc_matrix(np.vstack([np.eye(n), diff]))
@@ -273,7 +288,7 @@ class LateralMpc:
 
     def _load_band(self, index: int) -> None:
         rows, cols, _ = self._triu
-        self._solver.update(Px=self._bands[index].hessian[rows, cols])
+        self._solver.update(Px=self._band_model(index).hessian[rows, cols])
         self._band = index
 
     # ---- one cycle --------------------------------------------------------------------------
@@ -292,7 +307,7 @@ class LateralMpc:
         index = self._band_index(vx)
         if index != self._band:
             self._load_band(index)
-        band = self._bands[index]
+        band = self._band_model(index)
 
         s_dot = max(vx, 0.0) * math.cos(e2) - ego.vy * math.sin(e2)
         x0 = np.array(

@@ -10,7 +10,13 @@ import osqp
 import pytest
 from motion_scaffold import SingleTrack
 
-from controller.lateral_mpc import LateralMpc, LateralMpcConfig, error_dynamics
+from controller.lateral_mpc import (
+    LateralMpc,
+    LateralMpcConfig,
+    band_count,
+    band_model,
+    error_dynamics,
+)
 from controller.path_frame import PathFrame
 from controller.types import Plan
 from controller.vehicle import VehicleConfig
@@ -207,6 +213,26 @@ def test_deterministic_and_reset_equals_fresh() -> None:
     fresh = _run(LateralMpc(LateralMpcConfig(), VEHICLE), _car(), lc.plan, duration=4.0)
     assert np.array_equal(first["swa"], again["swa"])
     assert np.array_equal(first["swa"], fresh["swa"])
+
+
+@pytest.mark.req("CA-CTL-004")
+def test_speed_bands_built_on_first_use_and_shared_bit_for_bit() -> None:
+    """A new controller builds only its starting band; a run builds the bands it reaches; a
+    second controller of the same configuration builds none and repeats the run bit for bit."""
+    band_model.cache_clear()
+    cfg = LateralMpcConfig()
+    lc = lane_change_plan(speed=25.0, width=3.5, ay_peak=2.0, x0=0.0)
+    cold = LateralMpc(cfg, VEHICLE)
+    assert band_model.cache_info().currsize == 1
+    first = _run(cold, _car(ax_cmd=-4.0), lc.plan, duration=lc.t_end)
+    built = band_model.cache_info().currsize
+    assert 10 < built < band_count(cfg)  # the bands from 25 m/s down to the final speed
+    warm = LateralMpc(cfg, VEHICLE)
+    again = _run(warm, _car(ax_cmd=-4.0), lc.plan, duration=lc.t_end)
+    assert band_model.cache_info().currsize == built
+    assert np.array_equal(first["swa"], again["swa"])
+    with pytest.raises(ValueError, match="speed band"):
+        band_model(cfg, VEHICLE, band_count(cfg))
 
 
 @pytest.mark.req("CA-CTL-012")
