@@ -1,8 +1,11 @@
 """Closed-loop real-time factor of each paper run: simulated seconds per wall second, one core.
 
-Each of the seven runs is simulated once, without plots or files, on one reused Plant instance;
-the wall time is the loop's alone (plant, actors, sensor, controller, collision check, recorder),
-not the FMU build or the controller's construction. `rtf` is per wall second as DESIGN.md asks;
+Each of the seven runs is simulated REPEATS times, without plots or files, on one reused Plant
+instance, and the fastest repetition is reported: the first also fills the process's caches (the
+MPC's speed-band models, built on first use), the others show the run as a campaign worker that
+has run before sees it, and the best of them is the least disturbed by other processes. The wall
+time is the loop's alone (plant, actors, sensor, controller, collision check, recorder), not the
+FMU build or the controller's construction. `rtf` is per wall second as DESIGN.md asks;
 `rtf_cpu` per second of this process's CPU time, the same figure on a machine shared with others.
 Where the OS allows it (Linux), the process is pinned to one CPU while it measures, so threaded
 numerics cannot borrow a second core.
@@ -14,6 +17,8 @@ import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
+
+REPEATS = 3  # simulations per run; the fastest is reported
 
 
 def _threads() -> list[int]:
@@ -47,8 +52,12 @@ def run(names: tuple[str, ...] | None = None) -> dict[str, Any]:
     plant = Plant(ensure_fmu(), vehicle="sedan")
     out: dict[str, Any] = {}
     for name in names or PAPER_RUNS:
+        scenario = load_scenario(name)
+        results = []
         with _one_core():
-            result = run_scenario(load_scenario(name), plant=plant, plots=False)
+            for _ in range(REPEATS):
+                results.append(run_scenario(scenario, plant=plant, plots=False))
+        result = min(results, key=lambda r: r.kpis["wall_time"])
         k = result.kpis
         out[name] = {
             "rtf": k["sim_time"] / k["wall_time"],
@@ -56,5 +65,6 @@ def run(names: tuple[str, ...] | None = None) -> dict[str, Any]:
             "sim_time": k["sim_time"],
             "wall_time": k["wall_time"],
             "collision": k["collision"],
+            "repeats": REPEATS,
         }
     return out
