@@ -17,7 +17,8 @@ each on its first use (a module-level cache keeps them per configuration, so lat
 of the same configuration find them ready); one OSQP problem is set up once and, when the speed
 enters another band, only its matrix values are updated (same sparsity), so there is never a new
 setup in the loop. Each solve is warm-started from the previous solution shifted by one
-controller period.
+controller period, and OSQP tests convergence every `check_termination` iterations: its default
+of 25 would make every warm-started solve run 25 iterations where 5 to 15 reach the tolerances.
 """
 
 from __future__ import annotations
@@ -56,6 +57,7 @@ class LateralMpcConfig:
     speed_max: float = 45.0  # m/s
     speed_band: float = 0.5  # width of a speed band of the schedule, m/s
     max_iter: int = 200  # OSQP iterations per solve
+    check_termination: int = 5  # OSQP tests convergence every this many iterations
     eps_abs: float = 1e-5
     eps_rel: float = 1e-5
 
@@ -90,6 +92,7 @@ _LIMITS = {
     "speed_max": (0.0, True, math.inf),
     "speed_band": (0.0, True, math.inf),
     "max_iter": (1, False, math.inf),
+    "check_termination": (1, False, math.inf),
     "eps_abs": (0.0, True, math.inf),
     "eps_rel": (0.0, True, math.inf),
 }
@@ -284,6 +287,7 @@ class LateralMpc:
             max_iter=self.config.max_iter,
             eps_abs=self.config.eps_abs,
             eps_rel=self.config.eps_rel,
+            check_termination=self.config.check_termination,
         )
 
     def _load_band(self, index: int) -> None:
