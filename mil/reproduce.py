@@ -15,6 +15,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from controller.config import load_config
+from controller.safety_distance import BrakeTiming, safety_distances
+from controller.types import MotionClass
 from mil.scenario import Scenario, load_scenario
 
 PAPER_RUNS = (
@@ -78,6 +81,27 @@ _WHY_PEAK = (
     "settled, by which time its estimate (not the true -7 m/s^2) and the ego's speed set them"
 )
 _NO_LW = "the paper does not report L_w; ours for reference"
+_WHY_NOMINAL = (
+    "our safety-distance formulas (Table 1 in SI, profile 'paper') at Table 3's nominal speeds, "
+    "as the paper computes its row"
+)
+
+# Table 3's nominal situations: (motion class, ego speed, obstacle speed, obstacle accel).
+NOMINAL = {
+    "front-car-brake-high": (MotionClass.EMERGENCY_BRAKING, 25.0, 16.7, -7.0),
+    "front-car-brake-low": (MotionClass.EMERGENCY_BRAKING, 25.0, 16.7, -7.0),
+    "pedestrian-high": (MotionClass.CROSSING, 22.2, 0.0, 0.0),
+    "pedestrian-low": (MotionClass.CROSSING, 22.2, 0.0, 0.0),
+}
+
+
+def nominal_threshold(scenario: str, quantity: str) -> float:
+    """L_b or L_s of Table 3's row for `scenario` from the paper profile's formulas."""
+    cfg = load_config("paper").decision
+    motion, v_ego, v_obj, a_obj = NOMINAL[scenario]
+    timing = BrakeTiming(cfg.tau1, cfg.tau2, cfg.t_driver)
+    d = safety_distances(motion, v_ego, v_obj, a_obj, cfg.a_min, cfg.a_max, timing)
+    return getattr(d, quantity.removesuffix("_nominal"))
 
 
 @dataclass(frozen=True)
@@ -92,6 +116,8 @@ class PaperNumber:
 
 PAPER_NUMBERS: tuple[PaperNumber, ...] = (
     PaperNumber("front-car-brake-high", "L_w", None, "m", _NO_LW),
+    PaperNumber("front-car-brake-high", "L_b_nominal", 75.7, "m", _WHY_NOMINAL),
+    PaperNumber("front-car-brake-high", "L_s_nominal", 42.3, "m", _WHY_NOMINAL),
     PaperNumber("front-car-brake-high", "L_b", 75.7, "m", _WHY_THRESHOLD),
     PaperNumber("front-car-brake-high", "L_s", 42.3, "m", _WHY_THRESHOLD),
     PaperNumber("front-car-brake-high", "trigger_gap", 26.0, "m", _WHY_TRIGGER),
@@ -99,6 +125,8 @@ PAPER_NUMBERS: tuple[PaperNumber, ...] = (
     PaperNumber("front-car-brake-high", "max_lateral_error", 0.1, "m", _WHY_BOUND, True),
     PaperNumber("front-car-brake-high", "max_heading_error", 0.01, "rad", _WHY_BOUND, True),
     PaperNumber("front-car-brake-low", "L_w", None, "m", _NO_LW),
+    PaperNumber("front-car-brake-low", "L_b_nominal", 75.7, "m", _WHY_NOMINAL),
+    PaperNumber("front-car-brake-low", "L_s_nominal", 42.3, "m", _WHY_NOMINAL),
     PaperNumber("front-car-brake-low", "L_b", 75.7, "m", _WHY_THRESHOLD),
     PaperNumber("front-car-brake-low", "L_s", 42.3, "m", _WHY_THRESHOLD),
     PaperNumber("front-car-brake-low", "L_b_peak", 75.7, "m", _WHY_PEAK),
@@ -106,6 +134,8 @@ PAPER_NUMBERS: tuple[PaperNumber, ...] = (
     PaperNumber("front-car-brake-low", "trigger_gap", 60.0, "m", _WHY_TRIGGER),
     PaperNumber("front-car-brake-low", "final_gap", 4.1, "m", _WHY_FINAL),
     PaperNumber("pedestrian-high", "L_w", None, "m", _NO_LW),
+    PaperNumber("pedestrian-high", "L_b_nominal", 67.6, "m", _WHY_NOMINAL + "; " + _WHY_PEDESTRIAN),
+    PaperNumber("pedestrian-high", "L_s_nominal", 41.1, "m", _WHY_NOMINAL + "; " + _WHY_PEDESTRIAN),
     PaperNumber("pedestrian-high", "L_b", 67.6, "m", _WHY_PEDESTRIAN),
     PaperNumber("pedestrian-high", "L_s", 41.1, "m", _WHY_PEDESTRIAN),
     PaperNumber("pedestrian-high", "trigger_gap", 30.0, "m", _WHY_TRIGGER + " (paper: 29.7-30 m)"),
@@ -113,6 +143,8 @@ PAPER_NUMBERS: tuple[PaperNumber, ...] = (
     PaperNumber("pedestrian-high", "max_lateral_error", 0.1, "m", _WHY_BOUND, True),
     PaperNumber("pedestrian-high", "max_heading_error", 0.015, "rad", _WHY_BOUND, True),
     PaperNumber("pedestrian-low", "L_w", None, "m", _NO_LW),
+    PaperNumber("pedestrian-low", "L_b_nominal", 67.6, "m", _WHY_NOMINAL + "; " + _WHY_PEDESTRIAN),
+    PaperNumber("pedestrian-low", "L_s_nominal", 41.1, "m", _WHY_NOMINAL + "; " + _WHY_PEDESTRIAN),
     PaperNumber("pedestrian-low", "L_b", 67.6, "m", _WHY_PEDESTRIAN),
     PaperNumber("pedestrian-low", "L_s", 41.1, "m", _WHY_PEDESTRIAN),
     PaperNumber("pedestrian-low", "trigger_gap", 55.0, "m", _WHY_TRIGGER),
@@ -124,8 +156,11 @@ PAPER_NUMBERS: tuple[PaperNumber, ...] = (
 )
 
 
-def ours(kpis: dict[str, Any], quantity: str) -> Any:
-    """Our value of a reported quantity from a run's KPIs (thresholds at the trigger cycle)."""
+def ours(kpis: dict[str, Any], quantity: str, scenario: str) -> Any:
+    """Our value of a reported quantity: from a run's KPIs (thresholds at the trigger cycle),
+    or, for `*_nominal`, from the formulas at Table 3's nominal speeds."""
+    if quantity.endswith("_nominal"):
+        return nominal_threshold(scenario, quantity)
     if quantity.endswith("_peak"):
         return kpis["thresholds_peak"][quantity.removesuffix("_peak")]
     if quantity in ("L_w", "L_b", "L_s", "ttc_inv"):
@@ -156,7 +191,7 @@ def comparison_rows(results: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
             continue
         kpis = results[name]
         for n in (p for p in PAPER_NUMBERS if p.scenario == name):
-            value = ours(kpis, n.quantity)
+            value = ours(kpis, n.quantity, name)
             rows.append(
                 {
                     "scenario": name,

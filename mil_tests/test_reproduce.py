@@ -69,6 +69,21 @@ def test_differences_are_stated_in_the_notes() -> None:
     assert rows["max_lateral_error"]["note"] == "not applicable: the ego did not steer in this run"
 
 
+@pytest.mark.req("MIL-011", "CA-SD-004", "CA-SD-005")
+def test_nominal_threshold_rows_meet_table_3_front_car_and_explain_the_pedestrian_row(report):
+    rep, _ = report
+    rows = {(r["scenario"], r["quantity"]): r for r in rep.rows}
+    lb, ls = rows["front-car-brake-low", "L_b_nominal"], rows["front-car-brake-low", "L_s_nominal"]
+    assert abs(lb["ours"] - 75.7) <= 0.3 and abs(ls["ours"] - 42.3) <= 0.3
+    ped = rows["pedestrian-high", "L_b_nominal"]
+    # PAPER_NOTES: the printed formulas give about 79.6 m / 53.2 m for the pedestrian row.
+    assert (
+        abs(ped["ours"] - 79.6) < 0.5
+        and abs(rows["pedestrian-high", "L_s_nominal"]["ours"] - 53.2) < 0.5
+    )
+    assert "cannot come out of the paper's printed formulas" in ped["note"]
+
+
 @pytest.mark.req("MIL-011")
 def test_report_files_show_each_figure(report) -> None:
     rep, out = report
