@@ -8,13 +8,13 @@ counter-clockwise (ISO 8855). SI units, angles in rad.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 from typing import Protocol
 
 import numpy as np
 
 
-class Mode(str, Enum):
+class Mode(StrEnum):
     """The multi-level decision's modes (paper Fig. 6)."""
 
     NORMAL = "normal"
@@ -26,7 +26,7 @@ class Mode(str, Enum):
     DRIVER = "driver"  # the driver intervened: system hands back control
 
 
-class ObjectClass(str, Enum):
+class ObjectClass(StrEnum):
     CAR = "car"
     TRUCK = "truck"
     PEDESTRIAN = "pedestrian"
@@ -34,7 +34,7 @@ class ObjectClass(str, Enum):
     OBJECT = "object"
 
 
-class MotionClass(str, Enum):
+class MotionClass(StrEnum):
     """How a target moves relative to the ego lane (paper Table 1 and section 2.2)."""
 
     STATIONARY = "stationary"
