@@ -44,32 +44,34 @@ def intersect(a: Sequence[Point], b: Sequence[Point]) -> bool:
     return not (_separated_on_axes(a, b) or _separated_on_axes(b, a))
 
 
-def _to_box_frame(p: Point, box: Sequence[Point]) -> Point:
-    """p in the frame of the rectangle `box` (corners as `corners` gives them), centred."""
-    (x0, y0), (x1, y1), (_, _), (x3, y3) = box
-    cx, cy = 0.5 * (x0 + box[2][0]), 0.5 * (y0 + box[2][1])
+BoxFrame = tuple[float, float, float, float, float, float, float, float]
+
+
+def _box_frame(box: Sequence[Point]) -> BoxFrame:
+    """The frame of the rectangle `box` (corners as `corners` gives them): its centre, its
+    edge vectors along the length and the width, and their lengths (computed once per box)."""
+    (x0, y0), (x1, y1), (x2, y2), (x3, y3) = box
     ux, uy = x0 - x1, y0 - y1  # along the length
     vx, vy = x0 - x3, y0 - y3  # along the width
-    lu, lv = math.hypot(ux, uy), math.hypot(vx, vy)
+    return 0.5 * (x0 + x2), 0.5 * (y0 + y2), ux, uy, math.hypot(ux, uy), vx, vy, math.hypot(vx, vy)
+
+
+def _point_box(p: Point, frame: BoxFrame) -> float:
+    """Distance from p to the rectangle: to an axis-aligned box in the rectangle's own frame."""
+    cx, cy, ux, uy, lu, vx, vy, lv = frame
     dx, dy = p[0] - cx, p[1] - cy
-    return (dx * ux + dy * uy) / lu, (dx * vx + dy * vy) / lv
-
-
-def _point_box(p: Point, box: Sequence[Point]) -> float:
-    u, v = _to_box_frame(p, box)
-    (x0, y0), (x1, y1), (_, _), (x3, y3) = box
-    hl, hw = 0.5 * math.hypot(x0 - x1, y0 - y1), 0.5 * math.hypot(x0 - x3, y0 - y3)
-    return math.hypot(max(abs(u) - hl, 0.0), max(abs(v) - hw, 0.0))
+    u, v = (dx * ux + dy * uy) / lu, (dx * vx + dy * vy) / lv
+    return math.hypot(max(abs(u) - 0.5 * lu, 0.0), max(abs(v) - 0.5 * lv, 0.0))
 
 
 def distance(a: Sequence[Point], b: Sequence[Point]) -> float:
     """Smallest distance between two rectangles; 0 when they overlap.
 
-    Two disjoint convex polygons are closest at a vertex of one of them, and a point's distance
-    to a rectangle is that to an axis-aligned box in the rectangle's own frame."""
+    Two disjoint convex polygons are closest at a vertex of one of them."""
     if intersect(a, b):
         return 0.0
-    return min(min(_point_box(p, b) for p in a), min(_point_box(p, a) for p in b))
+    fa, fb = _box_frame(a), _box_frame(b)
+    return min(min(_point_box(p, fb) for p in a), min(_point_box(p, fa) for p in b))
 
 
 @dataclass(frozen=True)
