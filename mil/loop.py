@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
@@ -220,7 +220,6 @@ def simulate(
         )
     n_steps = round(scenario.duration / h)
     road = scenario.road
-    road_info = RoadInfo(road.lane_width, road.lanes_left, road.lanes_right, road.friction)
     actors = [Actor(spec) for spec in scenario.actors]
     primary = scenario.primary_actor
     i_primary = scenario.actors.index(primary) if primary is not None else None
@@ -235,10 +234,12 @@ def simulate(
         + tuple(c for _, _, c in extra)
         + tuple(c for a in scenario.actors for c in actor_channels(a.name))
     )
-    extra_fields = [(attr, wheel) for attr, wheel, _ in extra]
+    # each plant output once; a per-wheel one fills its four channels in wheel order
+    extra_fields = list(dict.fromkeys((attr, wheel is not None) for attr, wheel, _ in extra))
     table: list[list[Any]] = []  # one row per sample, columns in `channels` order
     plans: list[tuple[float, Plan]] = []
     ego = _ego_state(0.0, plant.outputs)
+    footprint = _footprint_sample(0.0, ego, geometry)
     out = plant.outputs
     cmd = ActuatorCommand(0.0, 0.0, 0.0)
     diag = Diagnostics(mode=Mode.NORMAL, reason="not started")
@@ -262,7 +263,9 @@ def simulate(
             inp = ControllerInput(
                 ego=ego,
                 objects=tuple(to_sensed(d) for d in detections),
-                road=replace(road_info, mu_estimate=road.mu_at(x_front)),
+                road=RoadInfo(
+                    road.lane_width, road.lanes_left, road.lanes_right, road.mu_at(x_front)
+                ),
                 driver=DriverInput(action.steer_torque, action.brake_pedal, action.accel_pedal),
             )
             cmd, diag = controller.step(inp)
@@ -307,16 +310,19 @@ def simulate(
             float(n_objects),
         )
         row = list(values)
-        for attr, wheel in extra_fields:
+        for attr, per_wheel in extra_fields:
             v = getattr(out, attr)
-            row.append(v if wheel is None else v[wheel])
+            if per_wheel:
+                row += (v[0], v[1], v[2], v[3])
+            else:
+                row.append(v)
         for i, (a, gap) in enumerate(zip(actors, gaps, strict=True)):
             st = a.state
             row += (st.x, st.y, st.heading, st.speed, st.vy, gap, a.revealed, i + 1 in detected)
         table.append(row)
         if done:
             break
-        e0 = _footprint_sample(t, ego, geometry)
+        e0 = footprint
         out = plant.step(
             make_inputs(
                 steering_wheel_angle=cmd.steering_wheel_angle,
@@ -331,7 +337,8 @@ def simulate(
         before = [a.state for a in actors]
         for a in actors:
             a.advance(h)
-        monitor.check(e0, _footprint_sample(k * h, ego, geometry), before)
+        footprint = _footprint_sample(k * h, ego, geometry)
+        monitor.check(e0, footprint, before)
     columns = np.asarray(table, dtype=np.float64).reshape(len(table), len(channels)).T
     data = {c.name: columns[j].copy() for j, c in enumerate(channels)}
     return Recording(channels, data, tuple(plans), monitor.contact, monitor.min_distance)
