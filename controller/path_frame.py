@@ -4,6 +4,9 @@ A Plan is sampled in time, often coarsely (the planner's 0.1 s); a coarse one is
 through a cubic spline of (x, y)(t) to pieces of at most `MAX_PIECE` metres and the direction
 (tangent) and curvature of the centre of gravity's path come from the spline's derivatives,
 smooth across the plan's samples; a fine one is used as it is, with derivatives by differences.
+The spline is scipy's `CubicSpline` (not-a-knot), its slopes solved (LAPACK's tridiagonal
+`gtsv`, as scipy does) and its pieces evaluated here directly with the same arithmetic: a new
+plan arrives with every replan, and the general classes cost twice as much.
 The heading error is the yaw minus this direction, the
 standard path-tracking error that goes with a lateral error of the centre of gravity. The plan's
 `heading` field is not used: the planner's is the yaw of its kinematic vehicle (no rear-axle
@@ -19,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import CubicSpline
+from scipy.linalg import lapack
 
 from controller.types import Plan
 
@@ -50,9 +54,9 @@ class PathFrame:
             )
         if not all(np.all(np.isfinite(a)) for a in (t, x, y)):
             raise ValueError("Plan: t, x and y must be finite")
-        if np.any(np.diff(t) <= 0.0):
+        if np.any(_steps(t) <= 0.0):
             raise ValueError("Plan: t must increase strictly")
-        chords = np.hypot(np.diff(x), np.diff(y))
+        chords = np.hypot(_steps(x), _steps(y))
         if chords.sum() <= 0.0:
             raise ValueError("Plan: the path has no length")
         if chords.max() <= MAX_PIECE:  # fine enough already: derivatives by differences
@@ -61,10 +65,7 @@ class PathFrame:
             ddx, ddy = np.gradient(dx, t), np.gradient(dy, t)
         else:
             fine = np.linspace(t[0], t[-1], int(math.ceil(1.2 * chords.sum() / MAX_PIECE)) + 1)
-            spline = CubicSpline(t, np.column_stack([x, y]))
-            px, py = spline(fine).T
-            dx, dy = spline(fine, 1).T
-            ddx, ddy = spline(fine, 2).T
+            (px, py), (dx, dy), (ddx, ddy) = _spline_samples(t, np.column_stack([x, y]), fine)
         speed = np.hypot(dx, dy)
         if np.any(speed <= 0.0):
             raise ValueError("Plan: the path stops (zero speed along it)")
@@ -79,8 +80,8 @@ class PathFrame:
         )
         self._tangent = np.concatenate(([t0], tangent, [t1]))
         self._curvature = np.concatenate(([0.0], curvature, [0.0]))
-        self._dx = np.diff(self._x)
-        self._dy = np.diff(self._y)
+        self._dx = _steps(self._x)
+        self._dy = _steps(self._y)
         self._seg_len2 = self._dx**2 + self._dy**2
         self._s = np.concatenate(([0.0], np.cumsum(np.sqrt(self._seg_len2)))) - _EXTENSION
         # beyond the plan's ends the curvature is zero
@@ -110,8 +111,51 @@ class PathFrame:
         return np.interp(s, self._s_inner, self._curvature, left=0.0, right=0.0)
 
 
+def _spline_samples(
+    t: np.ndarray, values: np.ndarray, at: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Value, first and second derivative (each (k, len(at))) at the times `at` of the not-a-knot
+    cubic spline through the columns of `values` (n, k) over the increasing times t (n)."""
+    if t.size < 4:  # a line or a parabola: the general class
+        spline = CubicSpline(t, values)
+        return spline(at).T, spline(at, 1).T, spline(at, 2).T
+    h = _steps(t)
+    hc = h[:, None]
+    chord = (values[1:] - values[:-1]) / hc
+    # the slopes: tridiagonal continuity of the second derivative, not-a-knot at both ends
+    d0, d1 = t[2] - t[0], t[-1] - t[-3]
+    lower = np.concatenate((h[1:], [d1]))
+    diagonal = np.concatenate(([h[1]], 2 * (h[:-1] + h[1:]), [h[-2]]))
+    upper = np.concatenate(([d0], h[:-1]))
+    rhs = np.empty(values.shape)
+    rhs[1:-1] = 3 * (hc[1:] * chord[:-1] + hc[:-1] * chord[1:])
+    rhs[0] = ((hc[0] + 2 * d0) * hc[1] * chord[0] + hc[0] ** 2 * chord[1]) / d0
+    rhs[-1] = (hc[-1] ** 2 * chord[-2] + (2 * d1 + hc[-1]) * hc[-2] * chord[-1]) / d1
+    *_, slope, info = lapack.dgtsv(
+        lower, diagonal, upper, rhs, overwrite_dl=1, overwrite_d=1, overwrite_du=1, overwrite_b=1
+    )
+    if info != 0:
+        raise ValueError(f"Plan: the spline's slope equations are singular (LAPACK info {info})")
+    # each piece c3 + c2 u + c1 u^2 + c0 u^3 in u = time since the piece's start
+    excess = (slope[:-1] + slope[1:] - 2 * chord) / hc
+    c0, c1, c2, c3 = excess / hc, (chord - slope[:-1]) / hc - excess, slope[:-1], values[:-1]
+    i = np.clip(np.searchsorted(t, at, side="right") - 1, 0, t.size - 2)
+    u = (at - t[i])[:, None]
+    u2 = u * u
+    c0, c1, c2, c3 = c0[i], c1[i], c2[i], c3[i]
+    value = c3 + c2 * u + c1 * u2 + c0 * (u2 * u)
+    first = c2 + c1 * u * 2.0 + c0 * u2 * 3.0
+    second = c1 * 2.0 + c0 * u * 6.0
+    return value.T, first.T, second.T
+
+
+def _steps(a: np.ndarray) -> np.ndarray:
+    """np.diff of a 1-D array without its general-case overhead (this runs on every new plan)."""
+    return a[1:] - a[:-1]
+
+
 def _unwrapped(angle: np.ndarray) -> np.ndarray:
     """Angles made continuous (steps of 2 pi removed), cheaper than np.unwrap."""
-    step = np.diff(angle)
+    step = _steps(angle)
     step = (step + math.pi) % (2.0 * math.pi) - math.pi
     return angle[0] + np.concatenate(([0.0], np.cumsum(step)))

@@ -106,6 +106,24 @@ def test_path_frame_signed_errors_on_a_circle() -> None:
     assert beyond.curvature == 0.0  # the straight extension past the end
 
 
+@pytest.mark.req("CA-CTL-001")
+@pytest.mark.parametrize("n", [2, 3, 4, 7, 61])
+def test_path_frame_spline_is_scipys_not_a_knot_cubic(n: int) -> None:
+    """The frame's resampling spline (its own fast evaluation) against scipy's CubicSpline."""
+    from scipy.interpolate import CubicSpline
+
+    from controller.path_frame import _spline_samples
+
+    rng = np.random.default_rng(n)
+    t = np.cumsum(rng.uniform(0.05, 0.2, n))
+    values = np.column_stack([25.0 * t + rng.normal(0.0, 0.5, n), rng.normal(0.0, 2.0, n)])
+    at = np.linspace(t[0], t[-1], 997)
+    spline = CubicSpline(t, values)
+    for order, got in enumerate(_spline_samples(t, values, at)):
+        want = spline(at, order).T
+        assert np.allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max()), order
+
+
 @pytest.mark.req("CA-CTL-003")
 def test_curvature_feedforward_steady_circle_without_error() -> None:
     """On a 150 m arc at 20 m/s the MPC settles on the steady-state steer with no lateral error."""
