@@ -72,14 +72,6 @@ def lane_keeping_plan(
     )
 
 
-def _reset_if_possible(*parts: object) -> None:
-    """Reset the injected parts that can be reset (the Protocols do not require it)."""
-    for part in parts:
-        reset = getattr(part, "reset", None)
-        if callable(reset):
-            reset()
-
-
 def _check_finite(where: str, **values: float) -> None:
     for name, value in values.items():
         if not math.isfinite(value):
@@ -109,11 +101,12 @@ class Controller:
         self.reset()
 
     def reset(self) -> None:
-        """Back to the state before the first cycle (the injected parts too, if they can)."""
+        """Back to the state before the first cycle, the injected parts included."""
         self._tracker.reset()
         self._selector.reset()
         self._machine.reset()
-        _reset_if_possible(self._planner, self._lateral, self._longitudinal)
+        for part in (self._planner, self._lateral, self._longitudinal):
+            part.reset()
         self._t: float | None = None
         self._lane: int | None = None
         self._evasion: Plan | None = None
@@ -157,7 +150,8 @@ class Controller:
                 self._evasion = None
                 self._lane = self._lane_of(ego.y, road)
             if previous is Mode.DRIVER:
-                _reset_if_possible(self._lateral, self._longitudinal)
+                self._lateral.reset()
+                self._longitudinal.reset()
         elif mode is Mode.STEER and ego.t - self._plan_t >= self._cfg.replan_period - 1e-9:
             extra["replan_feasible"] = float(self._replan(ego, selection, road))
         command, a_target, ax_limit, plan, lateral = self._command(
@@ -207,9 +201,8 @@ class Controller:
 
     def _replan(self, ego: EgoState, selection: TargetSelection, road: RoadInfo) -> bool:
         """Ask the planner again; keep the current path when it finds none."""
-        replan = getattr(self._planner, "replan", None)
-        if callable(replan) and self._evasion is not None:
-            result = replan(ego, selection.targets, road, self._evasion)
+        if self._evasion is not None:
+            result = self._planner.replan(ego, selection.targets, road, self._evasion)
         else:
             result = self._planner.plan(ego, selection.targets, road)
         self._plan_t = ego.t

@@ -173,9 +173,20 @@ class PlanResult:
 
 
 class EvasionPlanner(Protocol):
-    """What the decision layer needs of the planner (issue 4 implements it; unit tests fake it)."""
+    """What the decision layer needs of the planner (issue 4 implements it; unit tests fake it).
+
+    `plan` starts an evasion from the current state; `replan` continues `previous` (a plan this
+    planner returned) from the current state; `reset` forgets everything between runs. Plan
+    times are absolute, on the clock of `EgoState.t`.
+    """
 
     def plan(self, ego: EgoState, targets: tuple[Target, ...], road: RoadInfo) -> PlanResult: ...
+
+    def replan(
+        self, ego: EgoState, targets: tuple[Target, ...], road: RoadInfo, previous: Plan
+    ) -> PlanResult: ...
+
+    def reset(self) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -190,6 +201,8 @@ class LateralTracker(Protocol):
 
     def step(self, ego: EgoState, plan: Plan) -> LateralOutput: ...
 
+    def reset(self) -> None: ...
+
 
 class LongitudinalTracker(Protocol):
     """Longitudinal control (issue 5): target acceleration (negative when braking) to actuators.
@@ -199,6 +212,8 @@ class LongitudinalTracker(Protocol):
     """
 
     def step(self, ego: EgoState, a_target: float, ax_limit: float) -> tuple[float, float]: ...
+
+    def reset(self) -> None: ...
 
 
 @dataclass(frozen=True)

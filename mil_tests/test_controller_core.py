@@ -52,7 +52,7 @@ def lane_change(ego: EgoState, y_end: float, duration: float = 3.0) -> Plan:
 
 class FakePlanner:
     """Plans one lane change to the left lane (later calls return it again) or says there is no
-    path; records its calls."""
+    path; records its calls. It keeps no memory of a plan, so a replan plans afresh."""
 
     def __init__(self, feasible: bool = True) -> None:
         self.feasible = feasible
@@ -68,13 +68,16 @@ class FakePlanner:
             self._plan = lane_change(ego, road.lane_width)
         return PlanResult(True, "fake lane change", self._plan)
 
+    def replan(self, ego, targets, road, previous) -> PlanResult:
+        return self.plan(ego, targets, road)
+
     def reset(self) -> None:
         self.resets += 1
         self._plan = None
 
 
 class FakeReplanner(FakePlanner):
-    """Also offers `replan`, as the QP planner does; records those calls."""
+    """Continues the previous plan on a replan, as the QP planner does; records those calls."""
 
     def __init__(self) -> None:
         super().__init__(True)
@@ -320,7 +323,7 @@ def test_front_car_brake_high_risk_steers_along_the_plan_and_replans():
 
 
 @pytest.mark.req("CA-DEC-013")
-def test_replan_is_used_when_the_planner_offers_it():
+def test_replans_continue_the_current_plan_at_the_replan_period():
     planner = FakeReplanner()
     controller, _, lateral, _ = make(planner)
     run = simulate(
