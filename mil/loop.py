@@ -37,6 +37,7 @@ from controller.types import (
     SensedObject,
 )
 from mil.collision import CollisionMonitor, Contact, EgoSample
+from mil.ego_measurement import ego_state
 from mil.errors import UserError
 from mil.scenario import Scenario
 from models.actors import Actor
@@ -238,7 +239,7 @@ def simulate(
     extra_fields = list(dict.fromkeys((attr, wheel is not None) for attr, wheel, _ in extra))
     table: list[list[Any]] = []  # one row per sample, columns in `channels` order
     plans: list[tuple[float, Plan]] = []
-    ego = _ego_state(0.0, plant.outputs)
+    ego = ego_state(plant.outputs, 0.0)
     footprint = _footprint_sample(0.0, ego, geometry)
     out = plant.outputs
     cmd = ActuatorCommand(0.0, 0.0, 0.0)
@@ -333,7 +334,7 @@ def simulate(
             h,
         )
         k += 1
-        ego = _ego_state(k * h, out)
+        ego = ego_state(out, k * h)
         before = [a.state for a in actors]
         for a in actors:
             a.advance(h)
@@ -342,22 +343,6 @@ def simulate(
     columns = np.asarray(table, dtype=np.float64).reshape(len(table), len(channels)).T
     data = {c.name: columns[j].copy() for j, c in enumerate(channels)}
     return Recording(channels, data, tuple(plans), monitor.contact, monitor.min_distance)
-
-
-def _ego_state(t: float, out: Any) -> EgoState:
-    return EgoState(
-        t=t,
-        x=out.x,
-        y=out.y,
-        yaw=out.yaw,
-        vx=out.vx,
-        vy=out.vy,
-        yaw_rate=out.yaw_rate,
-        ax=out.ax,
-        ay=out.ay,
-        road_wheel_angle=out.road_wheel_angle,
-        steering_wheel_angle=out.steering_wheel_angle,
-    )
 
 
 def _footprint_sample(t: float, ego: EgoState, g: EgoGeometry) -> EgoSample:

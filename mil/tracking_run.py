@@ -14,25 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.types import EgoState, LateralTracker, LongitudinalTracker, Plan
-from models.plant import Plant, PlantInputs, PlantOutputs
-
-
-def ego_from_plant(out: PlantOutputs) -> EgoState:
-    """The controller's measured state from the plant's outputs (ideal sensors)."""
-    return EgoState(
-        t=out.t,
-        x=out.x,
-        y=out.y,
-        yaw=out.yaw,
-        vx=out.vx,
-        vy=out.vy,
-        yaw_rate=out.yaw_rate,
-        ax=out.ax,
-        ay=out.ay,
-        road_wheel_angle=out.road_wheel_angle,
-        steering_wheel_angle=out.steering_wheel_angle,
-    )
+from controller.types import LateralTracker, LongitudinalTracker, Plan
+from mil.ego_measurement import ego_state
+from models.plant import Plant, PlantInputs
 
 
 @dataclass(frozen=True)
@@ -79,7 +63,7 @@ def run_tracking(
     for k in range(n):
         step_s = cpu_s = np.nan
         if k % controller_every == 0:
-            ego = ego_from_plant(out)
+            ego = ego_state(out, out.t)
             if lateral is not None:
                 start, start_cpu = time.perf_counter(), time.thread_time()
                 lat = lateral.step(ego, plan)
