@@ -27,6 +27,11 @@ def _command(args: argparse.Namespace) -> int:
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("bench", help="measure speed and envelope figures")
     p.add_argument("--json", action="store_true", help="print one JSON object on one line")
-    p.add_argument("--only", action="append", choices=SECTIONS, metavar="SECTION",
-                   help=f"run only this section (repeatable): {', '.join(SECTIONS) or 'none yet'}")
+    p.add_argument(
+        "--only",
+        action="append",
+        choices=SECTIONS,
+        metavar="SECTION",
+        help=f"run only this section (repeatable): {', '.join(SECTIONS)}",
+    )
     p.set_defaults(func=_command)

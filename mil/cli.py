@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+
+# The controller's matrices are tiny: threaded BLAS only spins (up to 10x slower on 2 cores).
+# Set before any subcommand imports numpy; worker processes inherit it.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from mil.errors import UserError
 
