@@ -124,7 +124,7 @@ class _Track:
         cov = np.diag(axis_var + axis_var)
         self.states = np.stack([state, state])  # (model, 6): steady, manoeuvre
         self.covs = np.stack([cov, cov])  # (model, 6, 6)
-        self.mu = np.array([0.5, 0.5])  # model weights
+        self.mu = (0.5, 0.5)  # model weights
         self.take_attributes(meas)
 
     def take_attributes(self, meas: _Measurement) -> None:
@@ -133,6 +133,17 @@ class _Track:
         self.width = meas.obj.width
         self.heading = meas.heading
         self.cls = meas.obj.cls
+
+
+@dataclass(frozen=True)
+class _MotionModel:
+    """Everything the IMM prediction over one ``dt`` needs, built once per distinct ``dt``."""
+
+    f: np.ndarray  # 6x6 transition
+    f_t: np.ndarray  # its transpose, contiguous
+    q: np.ndarray  # (model, 6, 6) process noise
+    p_on: float  # probability of switching steady -> manoeuvre within dt
+    p_off: float  # probability of switching manoeuvre -> steady within dt
 
 
 def _transition(dt: float) -> np.ndarray:
@@ -161,16 +172,15 @@ class Tracker:
     def __init__(self, config: TrackingConfig, vehicle: VehicleConfig) -> None:
         self._cfg = config
         self._vehicle = vehicle
+        # The measurement matrix H only picks state components: (x, y, vx, vy) or (x, y).
         if config.use_velocity:
-            self._h = np.zeros((4, 6))
-            self._h[0, 0] = self._h[1, 3] = self._h[2, 1] = self._h[3, 4] = 1.0
+            self._measured = np.array([0, 3, 1, 4])
             self._r = np.diag([config.sigma_position**2] * 2 + [config.sigma_velocity**2] * 2)
         else:
-            self._h = np.zeros((2, 6))
-            self._h[0, 0] = self._h[1, 3] = 1.0
+            self._measured = np.array([0, 3])
             self._r = np.diag([config.sigma_position**2] * 2)
-        self._gate = float(chi2.ppf(config.gate_probability, self._h.shape[0]))
-        self._models: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._gate = float(chi2.ppf(config.gate_probability, self._measured.size))
+        self._models: dict[float, _MotionModel] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -178,6 +188,7 @@ class Tracker:
         self._tracks: list[_Track] = []
         self._next_id = 1
         self._poses: list[tuple[float, float, float, float]] = []  # t, bumper x, y, yaw
+        self._pose_times: list[float] = []  # the poses' t, for bisection
         self._t: float | None = None
         self._predictions = {}
 
@@ -208,14 +219,15 @@ class Tracker:
             self._poses[-1] = (ego.t, bx, by, ego.yaw)
         else:
             self._poses.append((ego.t, bx, by, ego.yaw))
+            self._pose_times.append(ego.t)
         horizon = ego.t - self._cfg.pose_history_time
         while len(self._poses) > 1 and self._poses[1][0] <= horizon:
             self._poses.pop(0)
+            self._pose_times.pop(0)
 
     def _pose_at(self, t: float) -> tuple[float, float, float]:
         """Ego bumper pose at ``t``, interpolated in the history (held at its ends)."""
-        times = [p[0] for p in self._poses]
-        k = bisect.bisect_left(times, t)
+        k = bisect.bisect_left(self._pose_times, t)
         if k <= 0:
             return self._poses[0][1:]
         if k >= len(self._poses):
@@ -247,8 +259,8 @@ class Tracker:
         )
         return _Measurement(obj=obj, z=z, heading=yaw + obj.heading)
 
-    def _motion_model(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Transition, per-model process noise and IMM switching matrix over ``dt`` (cached)."""
+    def _motion_model(self, dt: float) -> _MotionModel:
+        """Transition, per-model process noise and IMM switching over ``dt`` (cached)."""
         model = self._models.get(dt)
         if model is None:
             cfg = self._cfg
@@ -258,19 +270,27 @@ class Tracker:
                     for k in (1.0, cfg.manoeuvre_psd_factor)
                 ]
             )
-            p_on = 1.0 - math.exp(-cfg.manoeuvre_onset_rate * dt)
-            p_off = 1.0 - math.exp(-cfg.manoeuvre_end_rate * dt)
-            switch = np.array([[1.0 - p_on, p_on], [p_off, 1.0 - p_off]])
+            f = _transition(dt)
             if len(self._models) > 256:
                 self._models.clear()
-            model = self._models[dt] = (_transition(dt), q, switch)
+            model = self._models[dt] = _MotionModel(
+                f=f,
+                f_t=np.ascontiguousarray(f.T),
+                q=q,
+                p_on=1.0 - math.exp(-cfg.manoeuvre_onset_rate * dt),
+                p_off=1.0 - math.exp(-cfg.manoeuvre_end_rate * dt),
+            )
         return model
 
     def _predicted_models(
         self, track: _Track, t: float
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
         """Each model's state (2, 6) and covariance (2, 6, 6) at ``t`` after IMM mixing, and the
-        model weights; cached for the track's current state."""
+        model weights; cached for the track's current state.
+
+        With two models the mixed model j is a_j * model 0 + b_j * model 1 (a_j + b_j = 1), and
+        the spread of the mixture around it is a_j * b_j * (x0 - x1)(x0 - x1)^T.
+        """
         dt = t - track.t
         if dt <= 0.0:
             return track.states, track.covs, track.mu
@@ -278,34 +298,44 @@ class Tracker:
         cached = self._predictions.get(key)
         if cached is not None:
             return cached
-        f, q, switch = self._motion_model(dt)
-        weights = switch.T @ track.mu
-        mix = switch * track.mu[:, None] / weights[None, :]  # mix[i, j]: from model i into j
-        x0 = np.einsum("ij,ia->ja", mix, track.states)
-        d = track.states[None, :, :] - x0[:, None, :]  # d[j, i] = state i - mixed state j
-        p0 = np.einsum("ij,iab->jab", mix, track.covs) + np.einsum("ij,jia,jib->jab", mix, d, d)
-        states = np.einsum("ab,jb->ja", f, x0)
-        covs = np.einsum("ab,jbc,dc->jad", f, p0, f) + q
-        self._predictions[key] = (states, covs, weights)
-        return states, covs, weights
+        model = self._motion_model(dt)
+        p_on, p_off = model.p_on, model.p_off
+        mu0, mu1 = track.mu
+        w0 = (1.0 - p_on) * mu0 + p_off * mu1
+        w1 = p_on * mu0 + (1.0 - p_off) * mu1
+        a0, b0 = (1.0 - p_on) * mu0 / w0, p_off * mu1 / w0
+        a1, b1 = p_on * mu0 / w1, (1.0 - p_off) * mu1 / w1
+        mix = np.array([[a0, b0], [a1, b1]])  # mix[j, i]: share of model i in mixed model j
+        delta = track.states[0] - track.states[1]
+        spread = np.array([a0 * b0, a1 * b1])[:, None, None] * (delta[:, None] * delta)
+        mixed_covs = (mix @ track.covs.reshape(2, 36)).reshape(2, 6, 6) + spread
+        states = mix @ track.states @ model.f_t
+        covs = model.f @ mixed_covs @ model.f_t + model.q
+        result = (states, covs, (w0, w1))
+        self._predictions[key] = result
+        return result
 
     @staticmethod
     def _combined(
-        states: np.ndarray, covs: np.ndarray, weights: np.ndarray
+        states: np.ndarray, covs: np.ndarray, weights: tuple[float, float]
     ) -> tuple[np.ndarray, np.ndarray]:
-        x = weights @ states
-        d = states - x
-        p = np.einsum("j,jab->ab", weights, covs) + np.einsum("j,ja,jb->ab", weights, d, d)
+        """The IMM mixture's mean and covariance (the same two-model spread as in mixing)."""
+        w0, w1 = weights
+        w = np.array(weights)
+        delta = states[0] - states[1]
+        x = w @ states
+        p = (w @ covs.reshape(2, 36)).reshape(6, 6) + (w0 * w1) * (delta[:, None] * delta)
         return x, p
 
     def _innovations(
         self, states: np.ndarray, covs: np.ndarray, meas: _Measurement
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Per model: innovation (2, m) and its covariance (2, m, m)."""
-        h = self._h
-        nu = meas.z[: h.shape[0]] - np.einsum("ab,jb->ja", h, states)
-        s = np.einsum("ab,jbc,dc->jad", h, covs, h) + self._r
-        return nu, s
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per model: H P (2, m, 6), the innovation (2, m) and its covariance (2, m, m)."""
+        measured = self._measured
+        hp = covs.take(measured, axis=1)
+        nu = meas.z[: measured.size] - states.take(measured, axis=1)
+        s = hp.take(measured, axis=2) + self._r
+        return hp, nu, s
 
     def _distance2(self, track: _Track, meas: _Measurement) -> float:
         """Squared Mahalanobis distance of the innovation under the model that fits it best.
@@ -315,8 +345,8 @@ class Tracker:
         if meas.obj.t_measured < track.t:
             return math.inf
         states, covs, _ = self._predicted_models(track, meas.obj.t_measured)
-        nu, s = self._innovations(states, covs, meas)
-        return float(np.min(np.einsum("ja,ja->j", nu, np.linalg.solve(s, nu[..., None])[..., 0])))
+        _, nu, s = self._innovations(states, covs, meas)
+        return float(np.min((nu * np.linalg.solve(s, nu[..., None])[..., 0]).sum(axis=1)))
 
     def _id_gate_passed(self, track: _Track, meas: _Measurement) -> bool:
         """Whether a measurement with the track's sensor id is close enough to be the same object.
@@ -326,8 +356,10 @@ class Tracker:
         """
         if meas.obj.t_measured < track.t:
             return False
-        x, _ = self._combined(*self._predicted_models(track, meas.obj.t_measured))
-        return math.hypot(meas.z[0] - x[0], meas.z[1] - x[3]) <= self._cfg.id_gate_distance
+        states, _, (w0, w1) = self._predicted_models(track, meas.obj.t_measured)
+        (x0, y0), (x1, y1) = states[:, ::3].tolist()
+        dx, dy = meas.z[0] - (w0 * x0 + w1 * x1), meas.z[1] - (w0 * y0 + w1 * y1)
+        return math.hypot(dx, dy) <= self._cfg.id_gate_distance
 
     def _associate(self, measurements: list[_Measurement]) -> list[tuple[int, _Track]]:
         """Pairs (measurement index, track); unpaired measurements start new tracks."""
@@ -359,43 +391,46 @@ class Tracker:
         return pairs
 
     def _update(self, track: _Track, meas: _Measurement) -> None:
-        states, covs, weights = self._predicted_models(track, meas.obj.t_measured)
-        h = self._h
-        nu, s = self._innovations(states, covs, meas)
-        gain = np.swapaxes(np.linalg.solve(s, np.einsum("ab,jbc->jac", h, covs)), 1, 2)
-        joseph = np.eye(6) - np.einsum("jab,bc->jac", gain, h)
-        covs = np.einsum("jab,jbc,jdc->jad", joseph, covs, joseph) + np.einsum(
-            "jab,bc,jdc->jad", gain, self._r, gain
-        )
-        states = states + np.einsum("jab,jb->ja", gain, nu)
-        d2 = np.einsum("ja,ja->j", nu, np.linalg.solve(s, nu[..., None])[..., 0])
-        log_like = -0.5 * (d2 + np.linalg.slogdet(s)[1])
-        posterior = np.log(weights) + log_like
-        posterior = np.exp(posterior - posterior.max())
-        track.mu = np.maximum(posterior / posterior.sum(), 1e-6)
-        track.mu /= track.mu.sum()
-        track.states, track.covs = states, 0.5 * (covs + np.swapaxes(covs, 1, 2))
+        """Kalman update of both models, then the IMM weights from their likelihoods."""
+        states, covs, (w0, w1) = self._predicted_models(track, meas.obj.t_measured)
+        hp, nu, s = self._innovations(states, covs, meas)
+        s_inv = np.linalg.inv(s)
+        ph_t = hp.transpose(0, 2, 1)  # P H^T, as P is symmetric
+        s_inv_nu = s_inv @ nu[..., None]
+        covs = covs - ph_t @ s_inv @ hp
+        track.states = states + (ph_t @ s_inv_nu)[..., 0]
+        track.covs = 0.5 * (covs + covs.transpose(0, 2, 1))
+        (d2_0, d2_1) = (nu[:, None, :] @ s_inv_nu)[:, 0, 0].tolist()
+        (logdet0, logdet1) = np.linalg.slogdet(s)[1].tolist()
+        post0 = math.log(w0) - 0.5 * (d2_0 + logdet0)
+        post1 = math.log(w1) - 0.5 * (d2_1 + logdet1)
+        top = max(post0, post1)
+        post0, post1 = math.exp(post0 - top), math.exp(post1 - top)
+        mu0 = max(post0 / (post0 + post1), 1e-6)
+        mu1 = max(post1 / (post0 + post1), 1e-6)
+        track.mu = (mu0 / (mu0 + mu1), mu1 / (mu0 + mu1))
         track.t = meas.obj.t_measured
         track.hits += 1
         track.take_attributes(meas)
 
     def _estimate(self, track: _Track, t: float) -> TrackEstimate:
         state, cov = self._combined(*self._predicted_models(track, t))
+        x, vx, ax, y, vy, ay = state.tolist()
         return TrackEstimate(
             track_id=track.track_id,
             sensor_id=track.sensor_id,
-            x=float(state[0]),
-            y=float(state[3]),
-            vx=float(state[1]),
-            vy=float(state[4]),
-            ax=float(state[2]),
-            ay=float(state[5]),
+            x=x,
+            y=y,
+            vx=vx,
+            vy=vy,
+            ax=ax,
+            ay=ay,
             length=track.length,
             width=track.width,
             heading=track.heading,
             cls=track.cls,
             age=t - track.t_birth,
             coast_time=t - track.t,
-            manoeuvre_probability=float(track.mu[1]),
+            manoeuvre_probability=track.mu[1],
             cov=cov,
         )
