@@ -72,6 +72,7 @@ class TargetSelector:
         self._vehicle = vehicle
         n = int(round(config.horizon / config.horizon_step))
         self._t = np.linspace(0.0, n * config.horizon_step, n + 1)
+        self._steady_accel_term = self._accel_term(config.accel_horizon)
         self.reset()
 
     def reset(self) -> None:
@@ -113,15 +114,18 @@ class TargetSelector:
     def select(self, tracks: Sequence[TrackEstimate], ego: EgoState) -> TargetSelection:
         """All tracks as targets and the threats among them."""
         alive = {tr.track_id for tr in tracks}
-        self._motion = {k: v for k, v in self._motion.items() if k in alive}
-        self._braking_since = {k: v for k, v in self._braking_since.items() if k in alive}
+        for key in self._motion.keys() - alive:
+            del self._motion[key]
+        for key in self._braking_since.keys() - alive:
+            del self._braking_since[key]
         front = ego_front_x(ego, self._vehicle)
         targets = tuple(self._target(tr, front, ego.t) for tr in tracks)
-        threats = []
-        for target in targets:
-            ttc = self._time_to_conflict(target, ego, front)
-            if ttc is not None:
-                threats.append(Threat(target=target, time_to_conflict=ttc))
+        times = self._times_to_conflict(targets, ego, front)
+        threats = [
+            Threat(target=target, time_to_conflict=ttc)
+            for target, ttc in zip(targets, times, strict=True)
+            if ttc is not None
+        ]
         threats.sort(key=lambda th: (th.time_to_conflict, th.target.gap, th.target.track_id))
         return TargetSelection(targets=targets, threats=tuple(threats))
 
@@ -143,40 +147,44 @@ class TargetSelector:
             gap=track.x - hx - front,
         )
 
-    def _predicted_x(self, target: Target) -> np.ndarray:
-        """Along-road centre over the horizon: braking runs to standstill, other accelerations
-        are extrapolated for `accel_horizon` only."""
-        t = self._t
-        v, a = target.vx, target.ax
-        if a * v < 0.0:
-            t_acc = np.minimum(t, -v / a)
-        else:
-            t_acc = np.minimum(t, self._cfg.accel_horizon)
-        return target.x + v * t_acc + 0.5 * a * t_acc**2 + (v + a * t_acc) * (t - t_acc)
+    def _accel_term(self, t_acc_max: float) -> np.ndarray:
+        """Distance per unit acceleration over the horizon when it lasts ``t_acc_max``."""
+        t_acc = np.minimum(self._t, t_acc_max)
+        return t_acc * (self._t - 0.5 * t_acc)
 
-    def _time_to_conflict(self, target: Target, ego: EgoState, front: float) -> float | None:
-        """Seconds to the predicted conflict, inf for an in-path target, None if no threat."""
+    def _times_to_conflict(
+        self, targets: Sequence[Target], ego: EgoState, front: float
+    ) -> list[float | None]:
+        """Per target: seconds to the predicted conflict, inf when in path, None if no threat.
+
+        On the horizon grid, along the road the target's centre relative to the ego's
+        mid-length (moving with the ego) must be within the two half lengths; across the road
+        the swept lateral position must be within the corridor's and the target's half widths.
+        """
         cfg = self._cfg
         t = self._t
+        length = self._vehicle.length
         v_ego = ego_speed_along_road(ego)
-        hx, hy = half_extents(target.length, target.width, target.heading)
         band = 0.5 * self._vehicle.width + cfg.corridor_margin
-        lo, hi = ego.y - band, ego.y + band
-        ego_front = front + v_ego * t
-        ego_rear = ego_front - self._vehicle.length
-        x = self._predicted_x(target)
-        along = (x - hx < ego_front) & (x + hx > ego_rear)
-        y_early = target.y + target.vy * (t - cfg.conflict_time_margin)
-        y_late = target.y + target.vy * (t + cfg.conflict_time_margin)
-        across = (np.minimum(y_early, y_late) - hy < hi) & (np.maximum(y_early, y_late) + hy > lo)
-        hits = np.flatnonzero(along & across)
-        if hits.size:
-            return float(t[hits[0]])
-        in_corridor = target.y - hy < hi and target.y + hy > lo
-        ahead = target.x + hx > front - self._vehicle.length
-        closing = (
-            v_ego - target.vx > cfg.closing_speed_min or target.ax <= -cfg.emergency_decel_exit
-        )
-        if in_corridor and ahead and closing:
-            return math.inf
-        return None
+        centre = front - 0.5 * length  # road-frame x of the ego's mid-length now
+        out: list[float | None] = []
+        for tg in targets:
+            hx, hy = half_extents(tg.length, tg.width, tg.heading)
+            # braking runs to standstill, other accelerations last `accel_horizon` only
+            if tg.ax * tg.vx < 0.0:
+                accel_term = self._accel_term(-tg.vx / tg.ax)
+            else:
+                accel_term = self._steady_accel_term
+            gap_x = tg.ax * accel_term + (tg.vx - v_ego) * t + (tg.x - centre)
+            gap_y = tg.vy * t + (tg.y - ego.y)
+            reach_y = band + hy + abs(tg.vy) * cfg.conflict_time_margin
+            hits = (np.abs(gap_x) < hx + 0.5 * length) & (np.abs(gap_y) < reach_y)
+            k = int(hits.argmax())
+            if hits[k]:
+                out.append(float(t[k]))
+                continue
+            in_corridor = abs(tg.y - ego.y) < band + hy
+            ahead = tg.x + hx > front - length
+            closing = v_ego - tg.vx > cfg.closing_speed_min or tg.ax <= -cfg.emergency_decel_exit
+            out.append(math.inf if in_corridor and ahead and closing else None)
+        return out
