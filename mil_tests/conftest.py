@@ -10,6 +10,11 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# Property tests draw the same examples on every run: a CI verdict never depends on luck.
+settings.register_profile("mil", derandomize=True)
+settings.load_profile("mil")
 
 
 @pytest.fixture(scope="session")

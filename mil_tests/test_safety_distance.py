@@ -288,15 +288,18 @@ def test_bad_input_names_the_argument(call, word):
 
 def brute_force_travel(v, v_end, a_cur, a, delay, dt=1e-3):
     """Step the ego's speed: deceleration a_cur (capped at a) during the delay, then a, until
-    the speed has fallen to v_end (the last step cut where it gets there)."""
+    the speed has fallen to v_end (the step that ends the delay and the last step are cut where
+    they get there, so the reference carries no step-rounding error of its own)."""
     distance, t = 0.0, 0.0
     while True:
-        decel = min(a_cur, a) if t < delay else a
-        v_next = v - decel * dt
+        in_delay = t < delay
+        step = min(dt, delay - t) if in_delay else dt
+        decel = min(a_cur, a) if in_delay else a
+        v_next = v - decel * step
         if v_next <= v_end:
             return distance + (v**2 - v_end**2) / (2 * decel) if decel > 0 else distance
-        distance += 0.5 * (v + v_next) * dt
-        v, t = v_next, t + dt
+        distance += 0.5 * (v + v_next) * step
+        v, t = v_next, t + step
 
 
 @pytest.mark.req("CA-SD-010")
