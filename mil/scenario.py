@@ -140,6 +140,8 @@ def apply_overrides(raw: Mapping[str, Any], overrides: Mapping[str, object]) -> 
         for i, part in enumerate(parts[:-1]):
             node = _child(node, part, parts[: i + 1], dotted)
         last = parts[-1]
+        if isinstance(node, dict) and "__actors__" in node:
+            raise UserError(f"--set {dotted}: give a field of the actor, e.g. {dotted}.x=50")
         if isinstance(node, list):
             node[_index(node, last, dotted)] = value
             continue

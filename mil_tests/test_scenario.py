@@ -197,6 +197,20 @@ def test_parse_set_reads_toml_values() -> None:
         ({"actor.leed.x": 1.0}, r"--set actor\.leed\.x: no actor named 'leed' \(actors: lead\)"),
         ({"actor.lead.event.3.accel": 1.0}, r"--set actor\.lead\.event\.3\.accel: '3' is not"),
         ({"ego.colour": "red"}, r"ego\.colour: unknown key"),
+        (
+            {"actor.lead": 3},
+            r"--set actor\.lead: give a field of the actor, e\.g\. actor\.lead\.x=50",
+        ),
+        (
+            {"actor.0": {"x": 3.0}},
+            r"--set actor\.0: give a field of the actor, e\.g\. actor\.0\.x=",
+        ),
+        ({"actor": 3}, r"actor: expected an array of tables \(\[\[actor\]\]\), got a number"),
+        (
+            {"actor.lead.event": 1},
+            r"actor\.lead\.event: expected an array of tables \(\[\[actor\.lead\.event\]\]\)",
+        ),
+        ({"actor.lead.event.0": 1}, r"actor\.lead\.event\.0: expected a table, got a number"),
     ],
 )
 def test_bad_overrides_are_named(overrides: dict, message: str) -> None:
