@@ -31,10 +31,11 @@ def _summary(kpis: dict) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from mil.results import make_out_dir
     from mil.runner import run_scenario
 
     scenario = load_scenario(args.scenario, parse_set(args.set))
-    out = Path(args.out) if args.out else Path("results") / scenario.name
+    out = make_out_dir(Path(args.out) if args.out else Path("results") / scenario.name)
     result = run_scenario(scenario, profile=args.profile, out_dir=out, plots=not args.no_plots)
     if args.json:
         print(json.dumps(result.kpis))

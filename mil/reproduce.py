@@ -18,6 +18,7 @@ from typing import Any
 from controller.config import load_config
 from controller.safety_distance import BrakeTiming, safety_distances
 from controller.types import MotionClass
+from mil.results import make_out_dir
 from mil.scenario import Scenario, load_scenario
 
 PAPER_RUNS = (
@@ -326,7 +327,7 @@ def reproduce(
         def run(scenario: Scenario, out_dir: Path) -> dict[str, Any]:
             return run_scenario(scenario, profile=profile, out_dir=out_dir).kpis
 
-    out.mkdir(parents=True, exist_ok=True)
+    make_out_dir(out)
     results = {name: run(load_scenario(name), out / "runs" / name) for name in names}
     rows = comparison_rows(results)
     md, page = out / "report.md", out / "report.html"

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from mil.errors import UserError
 from mil.loop import Channel
 from mil.scenario import Scenario, scenario_to_toml
 
@@ -96,6 +97,20 @@ def read_mf4(path: Path) -> dict[str, np.ndarray]:
     return out
 
 
+def make_out_dir(path: Path, arg: str = "--out") -> Path:
+    """Create the result folder `path` (and its parents), or say why it cannot be one; `arg`
+    names the option it came from."""
+    for p in (path, *path.parents):
+        if p.exists() and not p.is_dir():
+            what = "exists and is not a directory"
+            raise UserError(f"{arg} {path}: {what}" if p == path else f"{arg} {path}: {p} {what}")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"{arg} {path}: cannot create the folder: {exc.strerror or exc}") from None
+    return path
+
+
 def write_run(
     out_dir: Path,
     scenario: Scenario,
@@ -105,7 +120,7 @@ def write_run(
     mdf: bool | None = None,
 ) -> list[Path]:
     """Write the run's files (not the plots) into `out_dir`; returns the paths written."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+    make_out_dir(out_dir)
     stable = {k: v for k, v in kpis.items() if k not in VOLATILE_KPIS}
     written = []
     files = {

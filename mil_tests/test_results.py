@@ -9,9 +9,12 @@ import numpy as np
 import pytest
 from bench_fakes import GEOMETRY, BrakeWhenClose, FakeInputs, FakePlant
 
+from mil.cli import main
+from mil.errors import UserError
 from mil.kpis import compute_kpis
 from mil.loop import simulate
-from mil.results import read_csv, read_mf4
+from mil.reproduce import reproduce
+from mil.results import make_out_dir, read_csv, read_mf4
 from mil.runner import save_run
 from mil.scenario import load_scenario
 
@@ -77,3 +80,38 @@ def test_same_run_writes_identical_files(tmp_path: Path) -> None:
     _run(tmp_path / "b")
     for name in ("kpis.json", "timeseries.csv", "scenario.toml", "channels.json"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+
+
+@pytest.mark.req("MIL-005")
+def test_run_out_onto_a_file_is_a_clear_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    f = tmp_path / "taken"
+    f.write_text("keep me", encoding="utf-8")
+    assert main(["run", "oncoming", "--out", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"mil: error: --out {f}: exists and is not a directory"), err
+    assert "Traceback" not in err
+    assert f.read_text(encoding="utf-8") == "keep me"
+
+
+@pytest.mark.req("MIL-005")
+def test_out_below_a_file_names_the_file(tmp_path: Path) -> None:
+    f = tmp_path / "taken"
+    f.write_text("", encoding="utf-8")
+    with pytest.raises(UserError) as err:
+        make_out_dir(f / "sub")
+    assert str(err.value) == f"--out {f / 'sub'}: {f} exists and is not a directory"
+
+
+@pytest.mark.req("MIL-005")
+def test_reproduce_out_onto_a_file_fails_before_any_run(tmp_path: Path) -> None:
+    f = tmp_path / "taken"
+    f.write_text("", encoding="utf-8")
+
+    def never(scenario: object, out_dir: Path) -> dict:
+        raise AssertionError("ran although --out is a file")
+
+    with pytest.raises(UserError) as err:
+        reproduce(f, run=never)
+    assert str(err.value) == f"--out {f}: exists and is not a directory"
