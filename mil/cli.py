@@ -20,6 +20,7 @@ COMMANDS: tuple[str, ...] = (
     "mil.cmd_fmu",
     "mil.cmd_identify",
     "mil.cmd_trace",
+    "mil.cmd_protocols",
     "mil.bench",
 )
 
