@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from path_geometry import ALONGSIDE, PathErrors, dense_path, path_errors
 
 from controller.types import Mode
 from mil.loop import MODE_CODES
@@ -92,6 +93,38 @@ def test_tracking_while_steering(paper, name: str) -> None:
     k = paper[name].kpis
     assert k["max_lateral_error"] < LATERAL_BOUND
     assert k["max_heading_error"] < HEADING_BOUND.get(name, HEADING_BOUND["front-car-brake-high"])
+
+
+def _independent_errors(run: RunResult) -> PathErrors:
+    """The plant CG's errors at every recorded steering sample against the plan in force then
+    (the last one recorded at or before the sample), from the recorded plant x, y, yaw and the
+    plan's (t, x, y) samples only; never the controller's diagnostics."""
+    d = run.timeseries
+    steering = np.flatnonzero(d["mode"] == MODE_CODES[Mode.STEER])
+    assert steering.size > 0
+    since = np.array([t for t, _ in run.plans])
+    active = np.searchsorted(since, d["t"][steering], side="right") - 1
+    assert np.all(active >= 0), "steering before any plan was recorded"
+    parts = []
+    for i in np.unique(active):
+        rows = steering[active == i]
+        path = dense_path(run.plans[i][1])
+        parts.append(path_errors(*path, d["x"][rows], d["y"][rows], d["yaw"][rows]))
+    return PathErrors(
+        np.concatenate([p.lateral for p in parts]),
+        np.concatenate([p.heading for p in parts]),
+        np.concatenate([p.past_end for p in parts]),
+    )
+
+
+@pytest.mark.req("MIL-009")
+@pytest.mark.parametrize("name", STEERING_RUNS)
+def test_independent_tracking_while_steering(paper, name: str) -> None:
+    errors = _independent_errors(paper[name])
+    assert errors.past_end.max() < ALONGSIDE, errors.past_end.max()  # distances are lateral
+    assert np.abs(errors.lateral).max() < LATERAL_BOUND
+    bound = HEADING_BOUND.get(name, HEADING_BOUND["front-car-brake-high"])
+    assert np.abs(errors.heading).max() < bound
 
 
 @pytest.mark.req("MIL-002")

@@ -9,7 +9,7 @@ import clarabel
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from scipy.interpolate import CubicHermiteSpline
+from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
 from controller.planner import EvasionPlannerQP, PlannerConfig
 from controller.types import EgoState, MotionClass, ObjectClass, Plan, RoadInfo, Target
@@ -89,13 +89,16 @@ def _separation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def min_clearance(plan: Plan, targets: tuple[Target, ...]) -> float:
     """Smallest separation of the ego's rectangle along the plan and each predicted obstacle.
 
-    Sampled every 1 ms; y from a cubic Hermite spline through (y, v_y), heading and x linear.
+    Sampled every 1 ms; y from a cubic Hermite spline through (y, v_y), x from a cubic spline in
+    t. The ego's heading is the direction of that path, atan2(dy/dt, dx/dt), not the planner's
+    `heading` (its own kinematic-car yaw), so the check rests on the path's geometry alone.
     The obstacles move as constant acceleration until standstill and constant lateral speed.
     """
     t = np.arange(plan.t[0], plan.t[-1], 1e-3)
-    y = CubicHermiteSpline(plan.t, plan.y, plan.vy)(t)
-    x = np.interp(t, plan.t, plan.x)
-    heading = np.interp(t, plan.t, plan.heading)
+    y_path = CubicHermiteSpline(plan.t, plan.y, plan.vy)
+    x_path = CubicSpline(plan.t, plan.x)
+    y, x = y_path(t), x_path(t)
+    heading = np.arctan2(y_path(t, 1), x_path(t, 1))
     ego = _rect(x, y, heading, VEHICLE.cg_to_front, VEHICLE.cg_to_rear, VEHICLE.width)
     tau = t - plan.t[0]
     worst = math.inf
