@@ -42,7 +42,7 @@ def make_executor(args: argparse.Namespace, job: Any, time_limit: float) -> Any:
     from mil.campaign.executors import DaskExecutor, LocalExecutor
 
     if args.scheduler or args.dask_local:
-        if args.workers:
+        if args.workers is not None:
             raise UserError("--workers applies to local workers; Dask sizes its own cluster")
         return DaskExecutor(
             job, scheduler=args.scheduler, local_workers=args.dask_local, time_limit=time_limit
@@ -58,10 +58,13 @@ def _run(args: argparse.Namespace) -> int:
     from mil.campaign.execute import run_campaign
     from mil.campaign.store import Store
 
+    for flag, value in (("--workers", args.workers), ("--dask-local", args.dask_local)):
+        if value is not None and value < 1:
+            raise UserError(f"{flag}: must be >= 1, got {value}")
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise UserError(f"--time-limit: must be > 0, got {args.time_limit}")
     campaign = load_campaign(args.campaign)
-    time_limit = args.time_limit or campaign.time_limit
-    if time_limit <= 0:
-        raise UserError(f"--time-limit: must be > 0, got {time_limit}")
+    time_limit = campaign.time_limit if args.time_limit is None else args.time_limit
     store = Store(args.db or default_db(campaign))
     store.begin(campaign)
     if args.retry_errors:

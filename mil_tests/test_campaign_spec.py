@@ -8,9 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from controller.config import profiles
 from mil.campaign.case import Case
 from mil.campaign.outcome import Outcome
 from mil.campaign.spec import load_campaign
+from mil.cli import main
 from mil.errors import UserError
 
 
@@ -208,6 +210,44 @@ BAD = {
         "'test.fault' must be one of",
     ),
     "not toml": ('name = "x\n', "not valid TOML"),
+    "unknown profile": (
+        'name = "x"\nprofile = "nope"\n[[sweep]]\nscenario = "oncoming"\n',
+        "c.toml: profile: unknown controller profile 'nope' (known: ",
+    ),
+    "missing profile file": (
+        'name = "x"\nprofile = "mine.toml"\n[[sweep]]\nscenario = "oncoming"\n',
+        "c.toml: profile: profile file 'mine.toml' not found",
+    ),
+    "unknown kpi": (
+        'name = "x"\nkpis = ["final_gap", "colision"]\n[[sweep]]\nscenario = "oncoming"\n',
+        "c.toml: kpis: unknown KPI(s) 'colision' (known: collision, impact_speed,",
+    ),
+    "criterion on unknown kpi": (
+        'name = "x"\ncriteria = { colision = false }\n[[sweep]]\nscenario = "oncoming"\n',
+        "c.toml: criteria: unknown KPI(s) 'colision' (known: collision,",
+    ),
+    "sweep criterion on unknown kpi": (
+        'name = "x"\n[[sweep]]\nscenario = "oncoming"\ncriteria = { gap = { min = 1 } }\n',
+        "c.toml: sweep[0].criteria: unknown KPI(s) 'gap' (known: collision,",
+    ),
+    "report axis not varied": (
+        'name = "x"\n[report]\nx = "ego.sped"\n[[sweep]]\nscenario = "oncoming"\n'
+        'grid = { "ego.speed" = [20, 25] }\n',
+        "c.toml: report.x: 'ego.sped' is not a parameter the campaign varies (varied: ego.speed)",
+    ),
+    "report axis only fixed": (
+        'name = "x"\n[report]\ny = "road.friction"\n[[sweep]]\nscenario = "oncoming"\n'
+        'set = { "road.friction" = 0.5 }\ngrid = { "ego.speed" = [20, 25] }\n',
+        "c.toml: report.y: 'road.friction' is not a parameter the campaign varies",
+    ),
+    "zero time limit": (
+        'name = "x"\ntime_limit = 0\n[[sweep]]\nscenario = "oncoming"\n',
+        "c.toml: time_limit: must be > 0, got 0.0",
+    ),
+    "top key of wrong type": (
+        'name = "x"\ndescription = 1\n[[sweep]]\nscenario = "oncoming"\n',
+        "c.toml: description: expected str, got 1",
+    ),
 }
 
 
@@ -233,3 +273,56 @@ def test_case_overrides_roundtrip():
     case = Case(3, "s", "oncoming", (("ego.speed", 20.0), ("road.friction", 0.5)), "paper")
     assert case.overrides == {"ego.speed": 20.0, "road.friction": 0.5}
     assert math.isclose(np.float64(case.overrides["ego.speed"]), 20.0)
+
+
+@pytest.mark.req("CMP-002")
+def test_unknown_profile_lists_the_shipped_ones(tmp_path):
+    path = write(tmp_path, 'name = "x"\nprofile = "nope"\n[[sweep]]\nscenario = "oncoming"\n')
+    with pytest.raises(UserError) as exc:
+        load_campaign(str(path))
+    assert str(exc.value) == (
+        f"{path}: profile: unknown controller profile 'nope' "
+        f"(known: {', '.join(profiles())}, or a .toml file)"
+    )
+    assert "paper" in profiles()
+
+
+@pytest.mark.req("CMP-002")
+def test_profile_file_is_found_beside_the_campaign_and_checked(tmp_path):
+    (tmp_path / "good.toml").write_text("[decision]\n")
+    (tmp_path / "bad.toml").write_text("[decision]\nno_such_setting = 1\n")
+    text = 'name = "x"\nprofile = "{}"\n[[sweep]]\nscenario = "oncoming"\n'
+    good = load_campaign(str(write(tmp_path, text.format("good.toml"), "a.toml")))
+    assert good.profile == str(tmp_path.resolve() / "good.toml")
+    path = write(tmp_path, text.format("bad.toml"), "b.toml")
+    with pytest.raises(UserError, match="no_such_setting") as exc:
+        load_campaign(str(path))
+    assert str(exc.value).startswith(f"{path}: profile: ")
+
+
+@pytest.mark.req("CMP-002")
+def test_a_runner_may_name_its_own_kpis(tmp_path):
+    text = (
+        'name = "x"\nrunner = "campaign_numeric:kpis"\nkpis = ["my_kpi"]\n'
+        'criteria = { my_kpi = { min = 1 } }\n[[sweep]]\nscenario = "oncoming"\n'
+    )
+    campaign = load_campaign(str(write(tmp_path, text)))
+    assert campaign.kpis == ("my_kpi",) and campaign.criteria[0].kpi == "my_kpi"
+
+
+@pytest.mark.req("CMP-002")
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--workers", "0"], "--workers: must be >= 1, got 0"),
+        (["--workers", "-2"], "--workers: must be >= 1, got -2"),
+        (["--dask-local", "0"], "--dask-local: must be >= 1, got 0"),
+        (["--time-limit", "0"], "--time-limit: must be > 0, got 0.0"),
+    ],
+)
+def test_campaign_run_refuses_bad_counts_before_running(tmp_path, capsys, args, message):
+    db = tmp_path / "r.sqlite"
+    assert main(["campaign", "run", "paper", "--db", str(db), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"mil: error: {message}"), err
+    assert not db.exists()

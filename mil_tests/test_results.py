@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from bench_fakes import GEOMETRY, BrakeWhenClose, FakeInputs, FakePlant
 
+from mil.campaign.spec import SCENARIO_KPIS
 from mil.cli import main
 from mil.errors import UserError
 from mil.kpis import compute_kpis
@@ -115,3 +116,9 @@ def test_reproduce_out_onto_a_file_fails_before_any_run(tmp_path: Path) -> None:
     with pytest.raises(UserError) as err:
         reproduce(f, run=never)
     assert str(err.value) == f"--out {f}: exists and is not a directory"
+
+
+@pytest.mark.req("CMP-002")
+def test_campaign_kpi_names_are_the_kpis_a_run_gives(tmp_path: Path) -> None:
+    kpis, _ = _run(tmp_path / "run")
+    assert sorted(SCENARIO_KPIS) == sorted(kpis)

@@ -9,7 +9,7 @@ file is a `UserError` that names the file, the key and the reason.
 
     name = "example"                 # required; the campaign ID is name + a hash of the content
     description = "..."
-    profile = "paper"                # controller profile of every run
+    profile = "paper"                # controller profile (name or .toml file) of every run
     runner = "module:function"       # optional: a user run function instead of the scenario loop
     time_limit = 300.0               # s per run; a run past it is killed and recorded as an error
     kpis = ["collision", "final_gap"]        # optional: KPIs to keep (default: all)
@@ -27,6 +27,10 @@ file is a `UserError` that names the file, the key and the reason.
     grid = { "actor.lead.event.0.when.gap" = { start = 50, stop = 70, step = 5 } }
     zip = { "ego.speed" = { values = [30, 50], unit = "km/h" }, duration = [8.0, 6.0] }
     sample = { method = "lhs", n = 50, seed = 1, params = { "road.friction" = [0.3, 1.0] } }
+
+Without a `runner`, `kpis` and `criteria` may only name the KPIs of the scenario loop
+(`SCENARIO_KPIS`), and the `[report]` axes must be parameters the sweeps vary. A profile file
+is relative to the campaign file, like a scenario file.
 
 Ranges include their stop (`step`) or give `num` evenly spaced values; `unit` is `km/h` or
 `deg`. The parameter `test.fault` (raise, hang, exit, abort, segfault) is for tests only: the
@@ -53,6 +57,30 @@ BUILTIN_DIR = Path(__file__).resolve().parent.parent / "campaigns"
 # Timings measure the machine, not the run: they would make equal runs differ between executors.
 # The run's wall time has its own column.
 RECORDED_APART = {"wall_time", "cpu_time"}
+# The KPIs `mil.kpis.compute_kpis` returns: all a campaign without a `runner` can keep or judge.
+SCENARIO_KPIS = (
+    "collision",
+    "impact_speed",
+    "min_distance",
+    "final_gap",
+    "maneuver",
+    "first_intervention",
+    "max_abs_ax",
+    "max_abs_ay",
+    "max_lateral_error",
+    "max_heading_error",
+    "max_steer_rate",
+    "final_speed",
+    "sim_time",
+    "wall_time",
+    "trigger",
+    "trigger_gap",
+    "contact",
+    "max_decel",
+    "stop_gap",
+    "thresholds_peak",
+    "warning_lead_time",
+)
 
 Params = dict[str, Any]
 
@@ -212,10 +240,14 @@ def load_campaign(source: str) -> Campaign:
 class _Table:
     """Typed, checked access to one TOML table; unknown keys are refused at `done()`."""
 
-    def __init__(self, data: Any, where: str):
+    def __init__(self, data: Any, where: str, top: bool = False):
         if not isinstance(data, Mapping):
             raise UserError(f"{where}: expected a table, got {data!r}")
-        self.data, self.where, self.used = data, where, set()
+        self.data, self.where, self.used, self.top = data, where, set(), top
+
+    def at(self, key: str) -> str:
+        """`<file>: key` for the file's own keys, `<file>: table.key` below."""
+        return f"{self.where}: {key}" if self.top else f"{self.where}.{key}"
 
     def get(self, key: str, kind: type | tuple[type, ...], default: Any = ...) -> Any:
         self.used.add(key)
@@ -229,15 +261,15 @@ class _Table:
             value = float(value)
         if not isinstance(value, kinds) or (isinstance(value, bool) and bool not in kinds):
             names = " or ".join(k.__name__ for k in kinds)
-            raise UserError(f"{self.where}.{key}: expected {names}, got {value!r}")
+            raise UserError(f"{self.at(key)}: expected {names}, got {value!r}")
         if isinstance(value, float) and not math.isfinite(value):
-            raise UserError(f"{self.where}.{key}: expected a finite number, got {value!r}")
+            raise UserError(f"{self.at(key)}: expected a finite number, got {value!r}")
         return value
 
     def positive(self, key: str, default: Any = ...) -> float:
         value = self.get(key, float, default)
         if value is not None and value <= 0:
-            raise UserError(f"{self.where}.{key}: must be > 0, got {value!r}")
+            raise UserError(f"{self.at(key)}: must be > 0, got {value!r}")
         return value
 
     def done(self) -> None:
@@ -296,7 +328,10 @@ def _check_value(path: str, value: Any, where: str) -> None:
         raise UserError(f"{where}: '{path}' must be a number, a boolean or a string, got {value!r}")
 
 
-def _sweep(data: Any, index: int, base: Path, default_criteria: dict[str, Criterion]) -> Sweep:
+def _sweep(
+    data: Any, index: int, base: Path, default_criteria: dict[str, Criterion]
+) -> tuple[Sweep, set[str]]:
+    """The sweep and the parameters its grid, zip and sample vary."""
     where = f"{base}: sweep[{index}]"
     table = _Table(data, where)
     scenario = _scenario(table.get("scenario", str), base.parent, f"{where}.scenario")
@@ -331,12 +366,14 @@ def _sweep(data: Any, index: int, base: Path, default_criteria: dict[str, Criter
     }
     table.done()
     runs = []
+    varying: set[str] = set()
     for varied in sampling.product(*parts):
+        varying.update(varied)
         params = {**fixed, **varied}
         for path, value in params.items():
             _check_value(path, value, where)
         runs.append(tuple(params.items()))
-    return Sweep(label, scenario, tuple(runs), tuple(criteria.values()))
+    return Sweep(label, scenario, tuple(runs), tuple(criteria.values())), varying
 
 
 def _numbers(table: _Table, key: str, default: Any = ...) -> tuple[float, ...]:
@@ -388,46 +425,97 @@ def _limits(data: Any, where: str) -> Limits:
     return limits
 
 
+def _profile(value: str, path: Path) -> str:
+    """A shipped profile name as it is, a profile file resolved against the campaign's folder and
+    loaded once here, so a bad one fails before any run."""
+    from controller.config import load_config, profiles
+
+    if not value.endswith(".toml"):
+        if value not in profiles():
+            raise UserError(
+                f"{path}: profile: unknown controller profile {value!r} "
+                f"(known: {', '.join(profiles())}, or a .toml file)"
+            )
+        return value
+    file = (path.parent / value).resolve()
+    if not file.is_file():
+        raise UserError(f"{path}: profile: profile file {value!r} not found (looked at {file})")
+    try:
+        load_config(str(file))
+    except (ValueError, OSError) as exc:
+        raise UserError(f"{path}: profile: {exc}") from None
+    return str(file)
+
+
+def _check_kpis(names: Any, where: str, runner: str | None) -> None:
+    """Without a runner the runs give the scenario loop's KPIs: refuse any other name."""
+    unknown = [k for k in names if k not in SCENARIO_KPIS]
+    if runner is None and unknown:
+        raise UserError(
+            f"{where}: unknown KPI(s) {', '.join(map(repr, unknown))} "
+            f"(known: {', '.join(SCENARIO_KPIS)})"
+        )
+
+
+def _check_report(report: _Table, axes: dict[str, str | None], varied: set[str]) -> None:
+    for key, axis in axes.items():
+        if axis is not None and axis not in varied:
+            raise UserError(
+                f"{report.at(key)}: {axis!r} is not a parameter the campaign varies "
+                f"(varied: {', '.join(sorted(varied)) or 'none'})"
+            )
+
+
 def parse_campaign(data: Mapping[str, Any], path: Path) -> Campaign:
     """A validated Campaign from parsed TOML; `path` names the file in every error."""
-    top = _Table(data, str(path))
+    top = _Table(data, str(path), top=True)
     name = top.get("name", str)
     runner = top.get("runner", str, None)
     if runner is not None and runner.count(":") != 1:
-        raise UserError(f"{path}.runner: expected 'module:function', got {runner!r}")
+        raise UserError(f"{path}: runner: expected 'module:function', got {runner!r}")
     kpis = top.get("kpis", list, None)
     if kpis is not None:
         bad = [k for k in kpis if not isinstance(k, str) or k in RECORDED_APART]
         if bad or not kpis:
             raise UserError(
-                f"{path}.kpis: expected a non-empty list of KPI names other than "
+                f"{path}: kpis: expected a non-empty list of KPI names other than "
                 f"{sorted(RECORDED_APART)}, got {kpis!r}"
             )
+        _check_kpis(kpis, f"{path}: kpis", runner)
     criteria = _criteria(top.get("criteria", dict, {}), f"{path}: criteria")
+    _check_kpis(criteria, f"{path}: criteria", runner)
     raw_sweeps = top.get("sweep", list, [])
     raw_envelope = top.get("envelope", dict, None)
     if bool(raw_sweeps) == (raw_envelope is not None):
         raise UserError(f"{path}: give either [[sweep]] tables or one [envelope] table")
     if raw_envelope is not None and not criteria:
         criteria = {"collision": Criterion("collision", equals=False)}  # avoided or not
-    sweeps = tuple(_sweep(s, i, path, criteria) for i, s in enumerate(raw_sweeps))
+    parsed = [_sweep(s, i, path, criteria) for i, s in enumerate(raw_sweeps)]
+    sweeps = tuple(sweep for sweep, _ in parsed)
+    varied = {p for _, varying in parsed for p in varying}
+    for i, sweep in enumerate(sweeps):
+        _check_kpis([c.kpi for c in sweep.criteria], f"{path}: sweep[{i}].criteria", runner)
     labels = [s.label for s in sweeps]
     if len(set(labels)) != len(labels):
         raise UserError(f"{path}: sweep names must be unique, got {labels}")
     report = _Table(top.get("report", dict, {}), f"{path}: report")
     report_x, report_y = report.get("x", str, None), report.get("y", str, None)
     report.done()
+    envelope = None if raw_envelope is None else _envelope(raw_envelope, path)
+    if envelope is not None:
+        varied = {envelope.speed_path, envelope.friction_path, envelope.gap_path}
+    _check_report(report, {"x": report_x, "y": report_y}, varied)
     campaign = Campaign(
         name=name,
         description=top.get("description", str, ""),
         file=str(path),
-        profile=top.get("profile", str, "paper"),
+        profile=_profile(top.get("profile", str, "paper"), path),
         runner=runner,
         time_limit=top.positive("time_limit", 300.0),
         kpis=None if kpis is None else tuple(kpis),
         criteria=tuple(criteria.values()),
         sweeps=sweeps,
-        envelope=None if raw_envelope is None else _envelope(raw_envelope, path),
+        envelope=envelope,
         limits=_limits(top.get("limits", dict, {}), f"{path}: limits"),
         report_x=report_x,
         report_y=report_y,
