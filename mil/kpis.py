@@ -23,6 +23,31 @@ from controller.types import Mode
 from mil.loop import MODE_CODES, Recording
 from mil.scenario import Scenario
 
+# Every key `compute_kpis` returns: what a campaign without its own runner can keep or judge.
+KPI_NAMES: tuple[str, ...] = (
+    "collision",
+    "impact_speed",
+    "min_distance",
+    "final_gap",
+    "maneuver",
+    "first_intervention",
+    "max_abs_ax",
+    "max_abs_ay",
+    "max_lateral_error",
+    "max_heading_error",
+    "max_steer_rate",
+    "final_speed",
+    "sim_time",
+    "wall_time",
+    "trigger",
+    "trigger_gap",
+    "contact",
+    "max_decel",
+    "stop_gap",
+    "thresholds_peak",
+    "warning_lead_time",
+)
+
 MANEUVER_OF_MODE: dict[Mode, str] = {
     Mode.NORMAL: "none",
     Mode.WARNING: "warn",

@@ -29,7 +29,7 @@ file is a `UserError` that names the file, the key and the reason.
     sample = { method = "lhs", n = 50, seed = 1, params = { "road.friction" = [0.3, 1.0] } }
 
 Without a `runner`, `kpis` and `criteria` may only name the KPIs of the scenario loop
-(`SCENARIO_KPIS`), and the `[report]` axes must be parameters the sweeps vary. A profile file
+(`mil.kpis.KPI_NAMES`), and the `[report]` axes must be parameters the sweeps vary. A profile file
 is relative to the campaign file, like a scenario file.
 
 Ranges include their stop (`step`) or give `num` evenly spaced values; `unit` is `km/h` or
@@ -52,35 +52,12 @@ from mil.campaign import sampling
 from mil.campaign.case import FAULT_PATH, FAULTS, Case
 from mil.campaign.limits import Limits
 from mil.errors import UserError
+from mil.kpis import KPI_NAMES
 
 BUILTIN_DIR = Path(__file__).resolve().parent.parent / "campaigns"
 # Timings measure the machine, not the run: they would make equal runs differ between executors.
 # The run's wall time has its own column.
 RECORDED_APART = {"wall_time", "cpu_time"}
-# The KPIs `mil.kpis.compute_kpis` returns: all a campaign without a `runner` can keep or judge.
-SCENARIO_KPIS = (
-    "collision",
-    "impact_speed",
-    "min_distance",
-    "final_gap",
-    "maneuver",
-    "first_intervention",
-    "max_abs_ax",
-    "max_abs_ay",
-    "max_lateral_error",
-    "max_heading_error",
-    "max_steer_rate",
-    "final_speed",
-    "sim_time",
-    "wall_time",
-    "trigger",
-    "trigger_gap",
-    "contact",
-    "max_decel",
-    "stop_gap",
-    "thresholds_peak",
-    "warning_lead_time",
-)
 
 Params = dict[str, Any]
 
@@ -449,11 +426,11 @@ def _profile(value: str, path: Path) -> str:
 
 def _check_kpis(names: Any, where: str, runner: str | None) -> None:
     """Without a runner the runs give the scenario loop's KPIs: refuse any other name."""
-    unknown = [k for k in names if k not in SCENARIO_KPIS]
+    unknown = [k for k in names if k not in KPI_NAMES]
     if runner is None and unknown:
         raise UserError(
             f"{where}: unknown KPI(s) {', '.join(map(repr, unknown))} "
-            f"(known: {', '.join(SCENARIO_KPIS)})"
+            f"(known: {', '.join(KPI_NAMES)})"
         )
 
 
