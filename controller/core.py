@@ -4,7 +4,8 @@ One `step` per control cycle. The evasive planner, the lateral tracker and the l
 tracker are injected (the Protocols of `controller.types`), so this wiring is tested with fakes
 and runs with any implementation. What each mode commands:
 
-- normal, warning: keep the lane (a lane-keeping plan at the lane centre) and hold the speed;
+- normal, warning: keep the lane (a lane-keeping plan to the lane centre, from where the ego
+  is within `lane_return_ay` after a manoeuvre) and hold the speed;
 - brake: ``-a_min``; full brake and pre-crash: ``-a_max``; both keep the lane;
 - steer: follow the planner's path, replanned every `replan_period` (the planner's `replan`
   when it has one, which continues the chosen evasion, else `plan`) with the current targets,
@@ -21,8 +22,10 @@ models are not defined at standstill).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
+from numpy.polynomial import polynomial as P
 
 from controller.decision import (
     DecisionConfig,
@@ -51,21 +54,93 @@ from controller.vehicle import VehicleConfig
 _LANE_KEEPING = (Mode.NORMAL, Mode.WARNING, Mode.BRAKE, Mode.FULL_BRAKE, Mode.PRECRASH)
 
 
+# Quintic Hermite basis on [0, 1] (coefficients in powers of the phase): value, slope and second
+# derivative one at the start for the first, second and third row, all zero at the end.
+_HERMITE = np.array(
+    [
+        [1.0, 0.0, 0.0, -10.0, 15.0, -6.0],
+        [0.0, 1.0, 0.0, -6.0, 8.0, -3.0],
+        [0.0, 0.0, 0.5, -1.5, 1.5, -0.5],
+    ]
+)
+_PHASE = np.linspace(0.0, 1.0, 101)
+_HERMITE_ACC = np.array([P.polyval(_PHASE, P.polyder(row, 2)) for row in _HERMITE])
+_RETURN_TIMES = np.arange(0.5, 10.0 + 1e-9, 0.05)  # s, candidate durations of the return
+
+
+@dataclass(frozen=True)
+class LaneReturn:
+    """The way back to a lane centre: ``y(x) = centre + quintic`` over ``[x0, x0 + length]``,
+    matching the ego's lateral offset, slope and curvature at ``x0`` and ending on the centre
+    line with zero slope and curvature; the lane centre beyond."""
+
+    centre: float
+    x0: float
+    length: float
+    coeffs: tuple[float, ...]  # offset from the centre, in powers of (x - x0) / length
+
+    def at(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """y, dy/dx and d2y/dx2 at the road positions x."""
+        phase = np.clip((x - self.x0) / self.length, 0.0, 1.0)
+        inside = (x >= self.x0) & (x <= self.x0 + self.length)
+        c = np.asarray(self.coeffs)
+        y = np.where(x <= self.x0 + self.length, self.centre + P.polyval(phase, c), self.centre)
+        dy = np.where(inside, P.polyval(phase, P.polyder(c)) / self.length, 0.0)
+        ddy = np.where(inside, P.polyval(phase, P.polyder(c, 2)) / self.length**2, 0.0)
+        return y, dy, ddy
+
+
+def lane_return(ego: EgoState, lane_centre: float, cfg: DecisionConfig) -> LaneReturn:
+    """The return from where the ego is (offset, heading of its path, path curvature) to the lane
+    centre, as short as keeps the lateral acceleration at the ego's speed within
+    `lane_return_ay` (or within the ego's present one, when that is larger)."""
+    c, s = math.cos(ego.yaw), math.sin(ego.yaw)
+    v = max(ego.vx * c - ego.vy * s, cfg.lateral_min_speed)  # along the road
+    vy = ego.vx * s + ego.vy * c
+    ax = ego.ax * c - ego.ay * s
+    ay = ego.ax * s + ego.ay * c
+    offset, slope = ego.y - lane_centre, vy / v
+    bend = (ay * v - vy * ax) / v**3  # d2y/dx2 of the ego's path
+    # lateral acceleration (time domain, at speed v) along each candidate duration
+    T = _RETURN_TIMES[:, None]
+    acc = (
+        offset * _HERMITE_ACC[0] / T**2
+        + slope * v * _HERMITE_ACC[1] / T
+        + bend * v**2 * _HERMITE_ACC[2]
+    )
+    peak = np.abs(acc).max(axis=1)
+    ok = np.flatnonzero(peak <= max(cfg.lane_return_ay, abs(bend) * v**2) * (1.0 + 1e-9))
+    duration = float(_RETURN_TIMES[ok[0] if ok.size else int(np.argmin(peak))])
+    length = v * duration
+    coeffs = offset * _HERMITE[0] + slope * length * _HERMITE[1] + bend * length**2 * _HERMITE[2]
+    return LaneReturn(lane_centre, ego.x, length, tuple(float(k) for k in coeffs))
+
+
 def lane_keeping_plan(
-    ego: EgoState, lane_centre: float, lane_width: float, cfg: DecisionConfig
+    ego: EgoState,
+    lane_centre: float,
+    lane_width: float,
+    cfg: DecisionConfig,
+    back: LaneReturn | None = None,
 ) -> Plan:
-    """A reference at constant ``y = lane_centre`` from the ego's position at its speed."""
+    """A reference from the ego's position at its speed along `back` (the way to the lane centre;
+    without one, the lane centre itself)."""
     n = int(round(cfg.lane_keep_horizon / cfg.lane_keep_step))
     dt = cfg.lane_keep_step * np.arange(n + 1)
-    zeros = np.zeros(n + 1)
+    v = max(ego_speed_along_road(ego), 0.0)
+    x = ego.x + v * dt
+    if back is None:
+        y, dy, ddy = np.full(n + 1, lane_centre), np.zeros(n + 1), np.zeros(n + 1)
+    else:
+        y, dy, ddy = back.at(x)
     return Plan(
         t=ego.t + dt,
-        x=ego.x + max(ego_speed_along_road(ego), 0.0) * dt,
-        y=np.full(n + 1, lane_centre),
-        vy=zeros,
-        ay=zeros,
-        heading=zeros,
-        curvature=zeros,
+        x=x,
+        y=y,
+        vy=v * dy,
+        ay=v**2 * ddy,
+        heading=np.arctan(dy),
+        curvature=ddy / (1.0 + dy**2) ** 1.5,
         side=0,
         corridor_min=np.full(n + 1, lane_centre - 0.5 * lane_width),
         corridor_max=np.full(n + 1, lane_centre + 0.5 * lane_width),
@@ -114,6 +189,7 @@ class Controller:
         self._left_plan_end = False
         self._keep: Plan | None = None
         self._keep_lane = (math.nan, math.nan)
+        self._back: LaneReturn | None = None
 
     @property
     def mode(self) -> Mode:
@@ -149,6 +225,7 @@ class Controller:
             if previous in (Mode.STEER, Mode.DRIVER):
                 self._evasion = None
                 self._lane = self._lane_of(ego.y, road)
+                self._keep = None
             if previous is Mode.DRIVER:
                 self._lateral.reset()
                 self._longitudinal.reset()
@@ -229,15 +306,20 @@ class Controller:
         return settled or ego.t - self._plan_t >= float(plan.t[-1] - plan.t[0])
 
     def _lane_keeping(self, ego: EgoState, lane_centre: float, lane_width: float) -> Plan:
-        """The lane-keeping plan, made anew when the lane changes or the ego has passed its
-        middle (in time or along x). In between it is the same straight line, and reusing it
-        spares the lateral tracker a new path frame every cycle."""
+        """The lane-keeping plan, made anew when the lane changes, after steering or driver
+        control, or when the ego has passed its middle (in time or along x). A new lane (and
+        the first plan) starts a return from where the ego is to the lane centre; a renewed plan
+        goes on along the same one. In between it is the same path, and reusing it spares the
+        lateral tracker a new path frame every cycle."""
         plan = self._keep
-        if plan is not None and self._keep_lane == (lane_centre, lane_width):
+        same_lane = self._keep_lane == (lane_centre, lane_width)
+        if plan is not None and same_lane:
             mid = plan.t.size // 2
             if ego.t < plan.t[mid] and ego.x < plan.x[mid]:
                 return plan
-        self._keep = lane_keeping_plan(ego, lane_centre, lane_width, self._cfg)
+        if plan is None or not same_lane or self._back is None:
+            self._back = lane_return(ego, lane_centre, self._cfg)
+        self._keep = lane_keeping_plan(ego, lane_centre, lane_width, self._cfg, self._back)
         self._keep_lane = (lane_centre, lane_width)
         return self._keep
 

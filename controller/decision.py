@@ -80,6 +80,7 @@ class DecisionConfig:
     lane_change_tol_yaw: float = 0.02  # rad, and with the heading this close to the plan's end
     lane_keep_horizon: float = 3.0  # s, length of the lane-keeping reference
     lane_keep_step: float = 0.05  # s, its sampling
+    lane_return_ay: float = 0.5  # m/s^2, peak lateral acceleration back to the lane centre
     lateral_min_speed: float = 1.0  # m/s, below this the steering wheel is held, not tracked
 
     def __post_init__(self) -> None:

@@ -373,8 +373,9 @@ def test_a_finished_lane_change_returns_to_normal_driving_in_the_new_lane():
     back = run.modes().index(Mode.NORMAL, run.first(Mode.STEER))
     assert abs(run.ego[back].y - ROAD.lane_width) <= CFG.lane_change_tol_y
     assert run.diagnostics[back].reason == "lane change complete"
-    keep = lateral.plans[-1]
-    assert keep.side == 0 and np.all(keep.y == ROAD.lane_width)
+    first, keep = lateral.plans[back], lateral.plans[-1]
+    assert first.side == 0 and first.y[0] == pytest.approx(run.ego[back].y, abs=1e-9)
+    assert keep.side == 0 and keep.y[-1] == ROAD.lane_width  # returned to the lane centre
     assert run.diagnostics[-1].extra["lane_index"] == 1.0
     assert run.diagnostics[-1].target_id is None  # the obstacle is in the other lane now
 
