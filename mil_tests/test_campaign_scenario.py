@@ -91,3 +91,35 @@ def test_a_worker_without_the_fmu_writes_the_shipped_copy_once(tmp_path):
     assert path.read_bytes() == data and path.name.startswith(digest[:16])
     with pytest.raises(Exception, match="carries no copy"):
         _local_fmu(str(tmp_path / "missing.fmu"), "0" * 64, data)
+
+
+CAMPAIGN_200 = """
+name = "real-200"
+criteria = { collision = false }
+[[sweep]]
+scenario = "stationary-low"
+set = { duration = 2.0 }
+[sweep.grid]
+"ego.speed" = { start = 15.0, stop = 34.0, step = 1.0 }
+"road.friction" = [0.3, 0.35, 0.4, 0.45, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]
+"""
+
+
+@pytest.mark.req("CMP-004")
+def test_a_200_run_scenario_campaign_gives_identical_rows_local_and_on_dask(tmp_path, fmu_path):
+    """Issue 8 acceptance 1 on the real loop (2 s runs keep it cheap): two local worker
+    processes against `--dask-local 2`."""
+    path = tmp_path / "real-200.toml"
+    path.write_text(CAMPAIGN_200)
+    campaign = load_campaign(str(path))
+    assert len(campaign.cases()) == 200
+    job = ScenarioJob.for_fmu(fmu_path)
+    local, dask = Store(tmp_path / "local.sqlite"), Store(tmp_path / "dask.sqlite")
+    with LocalExecutor(job, workers=2) as ex:
+        run_campaign(campaign, local, ex, job.fmu_hash, stream=io.StringIO())
+    with DaskExecutor(job, local_workers=2) as ex:
+        run_campaign(campaign, dask, ex, job.fmu_hash, stream=io.StringIO())
+    rows_local, rows_dask = local.rows(), dask.rows()
+    assert len(rows_local) == len(rows_dask) == 200
+    assert all(r.error is None for r in rows_local)
+    assert [r.result() for r in rows_local] == [r.result() for r in rows_dask]
