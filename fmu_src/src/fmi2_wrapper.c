@@ -24,8 +24,14 @@ typedef enum {
     ST_ERROR = 1 << 4,
 } InstanceState;
 
+/* Where each call is legal: the FMI 2.0 Co-Simulation state table (sec. 4.2.4). doStep is
+ * synchronous, so stepInProgress and stepCanceled never occur, and a failed step is reported as
+ * fmi2Error (state error), so stepFailed does not either. */
 #define ANY_STATE (ST_INSTANTIATED | ST_INITIALIZATION | ST_STEP_COMPLETE | ST_TERMINATED | ST_ERROR)
 #define AFTER_INIT (ST_INITIALIZATION | ST_STEP_COMPLETE | ST_TERMINATED | ST_ERROR)
+#define SETTABLE (ST_INSTANTIATED | ST_INITIALIZATION | ST_STEP_COMPLETE)
+#define STEPPED (ST_STEP_COMPLETE | ST_TERMINATED | ST_ERROR)
+#define STATUS_STATES (ST_STEP_COMPLETE | ST_TERMINATED)
 
 enum { CAT_WARNING = 1, CAT_ERROR = 2, CAT_EVENTS = 4, CAT_ALL = 8 };
 static const char *const CATEGORY_NAMES[] = {"logStatusWarning", "logStatusError", "logEvents",
@@ -51,6 +57,10 @@ typedef struct {
     char guid[40];
     unsigned long long size;
 } SerialHeader;
+
+/* One doStep may take at most this many internal steps (1000 s at the default 1 ms), so that
+ * no single call can run for minutes. */
+static const double MAX_INTERNAL_STEPS_PER_CALL = 1e6;
 
 static const char SERIAL_MAGIC[8] = {'V', 'M', 'S', 'T', 'A', 'T', 'E', '1'};
 
@@ -296,7 +306,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        const fmi2Real value[]) {
-    Instance *inst = checked(c, "fmi2SetReal", ST_INSTANTIATED | ST_INITIALIZATION | ST_STEP_COMPLETE);
+    Instance *inst = checked(c, "fmi2SetReal", SETTABLE);
     if (inst == NULL) {
         return fmi2Error;
     }
@@ -332,9 +342,9 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     return fmi2OK;
 }
 
-static fmi2Status no_such_type(fmi2Component c, const char *function, size_t nvr,
+static fmi2Status no_such_type(fmi2Component c, const char *function, unsigned mask, size_t nvr,
                                const fmi2ValueReference vr[]) {
-    Instance *inst = checked(c, function, ANY_STATE);
+    Instance *inst = checked(c, function, mask);
     if (inst == NULL) {
         return fmi2Error;
     }
@@ -349,37 +359,37 @@ static fmi2Status no_such_type(fmi2Component c, const char *function, size_t nvr
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Integer value[]) {
     (void)value;
-    return no_such_type(c, "fmi2GetInteger", nvr, vr);
+    return no_such_type(c, "fmi2GetInteger", AFTER_INIT, nvr, vr);
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Boolean value[]) {
     (void)value;
-    return no_such_type(c, "fmi2GetBoolean", nvr, vr);
+    return no_such_type(c, "fmi2GetBoolean", AFTER_INIT, nvr, vr);
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          fmi2String value[]) {
     (void)value;
-    return no_such_type(c, "fmi2GetString", nvr, vr);
+    return no_such_type(c, "fmi2GetString", AFTER_INIT, nvr, vr);
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Integer value[]) {
     (void)value;
-    return no_such_type(c, "fmi2SetInteger", nvr, vr);
+    return no_such_type(c, "fmi2SetInteger", SETTABLE, nvr, vr);
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Boolean value[]) {
     (void)value;
-    return no_such_type(c, "fmi2SetBoolean", nvr, vr);
+    return no_such_type(c, "fmi2SetBoolean", SETTABLE, nvr, vr);
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[]) {
     (void)value;
-    return no_such_type(c, "fmi2SetString", nvr, vr);
+    return no_such_type(c, "fmi2SetString", SETTABLE, nvr, vr);
 }
 
 /* ---- FMU state ---- */
@@ -518,7 +528,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
     (void)nKnown;
     (void)dvKnown;
     (void)dvUnknown;
-    Instance *inst = checked(c, "fmi2GetDirectionalDerivative", ANY_STATE);
+    Instance *inst = checked(c, "fmi2GetDirectionalDerivative", AFTER_INIT);
     if (inst != NULL) {
         ERROR_MSG(inst, "fmi2GetDirectionalDerivative: not provided by this FMU");
     }
@@ -532,7 +542,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
     (void)vr;
     (void)order;
     (void)value;
-    Instance *inst = checked(c, "fmi2SetRealInputDerivatives", ANY_STATE);
+    Instance *inst = checked(c, "fmi2SetRealInputDerivatives", SETTABLE);
     if (inst != NULL && nvr > 0) {
         ERROR_MSG(inst, "fmi2SetRealInputDerivatives: the FMU does not interpolate inputs");
         return fmi2Error;
@@ -545,7 +555,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     (void)vr;
     (void)order;
     (void)value;
-    Instance *inst = checked(c, "fmi2GetRealOutputDerivatives", ANY_STATE);
+    Instance *inst = checked(c, "fmi2GetRealOutputDerivatives", STEPPED);
     if (inst != NULL && nvr > 0) {
         ERROR_MSG(inst, "fmi2GetRealOutputDerivatives: the FMU provides no output derivatives");
         return fmi2Error;
@@ -574,6 +584,12 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     if (!(communicationStepSize > 0.0) || !isfinite(communicationStepSize)) {
         ERROR_MSG(inst, "fmi2DoStep: communicationStepSize %g must be finite and > 0",
                   communicationStepSize);
+        return fmi2Error;
+    }
+    if (communicationStepSize > MAX_INTERNAL_STEPS_PER_CALL * inst->run.model.p.internal_step) {
+        ERROR_MSG(inst, "fmi2DoStep: communicationStepSize %g s is more than %g internal steps of %g s; "
+                  "split it into shorter steps", communicationStepSize, MAX_INTERNAL_STEPS_PER_CALL,
+                  inst->run.model.p.internal_step);
         return fmi2Error;
     }
     if (!(fabs(currentCommunicationPoint - t) <= 1e-9 * (1.0 + fabs(t)))) {
@@ -605,8 +621,12 @@ fmi2Status fmi2CancelStep(fmi2Component c) {
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    Instance *inst = checked(c, "fmi2GetStatus", AFTER_INIT);
-    if (inst == NULL || value == NULL) {
+    Instance *inst = checked(c, "fmi2GetStatus", STATUS_STATES);
+    if (inst == NULL) {
+        return fmi2Error;
+    }
+    if (value == NULL) {
+        ERROR_MSG(inst, "fmi2GetStatus: value is NULL");
         return fmi2Error;
     }
     if (s == fmi2DoStepStatus) {
@@ -617,8 +637,12 @@ fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *va
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    Instance *inst = checked(c, "fmi2GetRealStatus", AFTER_INIT);
-    if (inst == NULL || value == NULL) {
+    Instance *inst = checked(c, "fmi2GetRealStatus", STATUS_STATES);
+    if (inst == NULL) {
+        return fmi2Error;
+    }
+    if (value == NULL) {
+        ERROR_MSG(inst, "fmi2GetRealStatus: value is NULL");
         return fmi2Error;
     }
     if (s == fmi2LastSuccessfulTime) {
@@ -631,12 +655,16 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
     (void)s;
     (void)value;
-    return checked(c, "fmi2GetIntegerStatus", AFTER_INIT) == NULL ? fmi2Error : fmi2Discard;
+    return checked(c, "fmi2GetIntegerStatus", STATUS_STATES) == NULL ? fmi2Error : fmi2Discard;
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    Instance *inst = checked(c, "fmi2GetBooleanStatus", AFTER_INIT);
-    if (inst == NULL || value == NULL) {
+    Instance *inst = checked(c, "fmi2GetBooleanStatus", STATUS_STATES);
+    if (inst == NULL) {
+        return fmi2Error;
+    }
+    if (value == NULL) {
+        ERROR_MSG(inst, "fmi2GetBooleanStatus: value is NULL");
         return fmi2Error;
     }
     if (s == fmi2Terminated) {
@@ -649,5 +677,5 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
     (void)s;
     (void)value;
-    return checked(c, "fmi2GetStringStatus", AFTER_INIT) == NULL ? fmi2Error : fmi2Discard;
+    return checked(c, "fmi2GetStringStatus", STATUS_STATES) == NULL ? fmi2Error : fmi2Discard;
 }
