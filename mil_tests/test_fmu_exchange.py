@@ -48,8 +48,7 @@ def test_simulate_fmu_with_an_input_table(fmu_path):
 @pytest.mark.req("FMU-003")
 def test_only_fmi2_symbols_are_exported(fmu_path, tmp_path):
     nm = shutil.which("nm")
-    if nm is None:
-        pytest.skip("nm (binutils) is not installed")
+    assert nm is not None, "nm not found: install binutils (it comes with the C compiler)"
     with zipfile.ZipFile(fmu_path) as archive:
         archive.extract("binaries/linux64/VehiclePlant.so", tmp_path)
     out = subprocess.run(
@@ -93,18 +92,19 @@ def test_description_and_header_come_from_one_table(fmu_path):
         assert f"sources/{src}" in names
 
 
-def _manoeuvre(plant: Plant) -> tuple:
-    out = None
-    for k in range(200):
+def _manoeuvre(plant: Plant) -> list:
+    """Every output at every 10 ms step of a 3 s steer, counter-steer and brake manoeuvre."""
+    rows = []
+    for k in range(300):
         swa = 1.0 if k < 100 else -0.5
-        out = plant.step(PlantInputs(steering_wheel_angle=swa, brake_decel=2.0 * (k > 50)), 0.01)
-    return out
+        rows.append(
+            plant.step(PlantInputs(steering_wheel_angle=swa, brake_decel=2.0 * (k > 50)), 0.01)
+        )
+    return rows
 
 
 @pytest.mark.req("FMU-005")
 def test_fmpy_compile_rebuilds_an_identical_fmu(fmu_path, tmp_path):
-    if shutil.which("cmake") is None:
-        pytest.skip("cmake is not installed")
     copy = tmp_path / "VehiclePlant.fmu"
     shutil.copy(fmu_path, copy)
     with zipfile.ZipFile(copy) as archive:
