@@ -9,6 +9,8 @@
  */
 #include <math.h>
 #include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -56,13 +58,14 @@ typedef struct {
     char magic[8];
     char guid[40];
     unsigned long long size;
+    unsigned long long checksum; /* FNV-1a of the snapshot bytes that follow */
 } SerialHeader;
 
 /* One doStep may take at most this many internal steps (1000 s at the default 1 ms), so that
  * no single call can run for minutes. */
 static const double MAX_INTERNAL_STEPS_PER_CALL = 1e6;
 
-static const char SERIAL_MAGIC[8] = {'V', 'M', 'S', 'T', 'A', 'T', 'E', '1'};
+static const char SERIAL_MAGIC[8] = {'V', 'M', 'S', 'T', 'A', 'T', 'E', '2'};
 
 static void log_message(Instance *inst, fmi2Status status, unsigned category, const char *fmt, ...) {
     if (inst == NULL || inst->cb.logger == NULL) {
@@ -166,14 +169,18 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
     (void)fmuResourceLocation;
     (void)visible;
-    if (functions == NULL || functions->allocateMemory == NULL || functions->freeMemory == NULL) {
-        return NULL;
+    if (functions == NULL) {
+        return NULL; /* no logger to tell */
     }
     const char *name = (instanceName != NULL && instanceName[0] != '\0') ? instanceName : NULL;
     Instance scratch;
     memset(&scratch, 0, sizeof scratch);
     scratch.cb = *functions;
     snprintf(scratch.name, sizeof scratch.name, "%s", name ? name : "(unnamed)");
+    if (functions->allocateMemory == NULL || functions->freeMemory == NULL) {
+        ERROR_MSG(&scratch, "fmi2Instantiate: allocateMemory or freeMemory is NULL");
+        return NULL;
+    }
     if (name == NULL) {
         ERROR_MSG(&scratch, "fmi2Instantiate: instanceName is NULL or empty");
         return NULL;
@@ -394,6 +401,43 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 /* ---- FMU state ---- */
 
+static unsigned long long fnv1a(const unsigned char *bytes, size_t n) {
+    unsigned long long h = 14695981039346656037ull;
+    for (size_t i = 0; i < n; ++i) {
+        h = (h ^ bytes[i]) * 1099511628211ull;
+    }
+    return h;
+}
+
+/* Reads one member of a Snapshot from (possibly unaligned) serialized bytes. */
+#define SNAPSHOT_FIELD(dst, bytes, member) \
+    memcpy(&(dst), (bytes) + offsetof(Snapshot, member), sizeof(dst))
+
+/* What serialized snapshot bytes must satisfy so that no later call can index the brake delay
+ * line out of bounds or loop without end (the checksum already refuses corrupted bytes). Only a
+ * step-complete state is stepped as it is; the other states re-initialize or reset first. */
+static int snapshot_is_sane(const fmi2Byte *bytes) {
+    InstanceState s;
+    SNAPSHOT_FIELD(s, bytes, state);
+    if (s != ST_INSTANTIATED && s != ST_INITIALIZATION && s != ST_STEP_COMPLETE &&
+        s != ST_TERMINATED && s != ST_ERROR) {
+        return 0;
+    }
+    if (s != ST_STEP_COMPLETE) {
+        return 1;
+    }
+    int n_dead, n_build;
+    int32_t head;
+    double phase, dt;
+    SNAPSHOT_FIELD(n_dead, bytes, model.d.n_dead);
+    SNAPSHOT_FIELD(n_build, bytes, model.d.n_build);
+    SNAPSHOT_FIELD(head, bytes, model.s.brake_head);
+    SNAPSHOT_FIELD(phase, bytes, model.s.grid_phase);
+    SNAPSHOT_FIELD(dt, bytes, model.p.internal_step);
+    return n_dead >= 0 && n_build >= 1 && n_dead + n_build < VM_BRAKE_HISTORY && head >= 0 &&
+           head < VM_BRAKE_HISTORY && phase >= 0.0 && phase < dt;
+}
+
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     Instance *inst = checked(c, "fmi2GetFMUstate", ANY_STATE);
     if (inst == NULL) {
@@ -477,6 +521,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     memcpy(header.magic, SERIAL_MAGIC, sizeof SERIAL_MAGIC);
     snprintf(header.guid, sizeof header.guid, "%s", VM_GUID);
     header.size = sizeof(Snapshot);
+    header.checksum = fnv1a((const unsigned char *)FMUstate, sizeof(Snapshot));
     memcpy(serializedState, &header, sizeof header);
     memcpy(serializedState + sizeof header, FMUstate, sizeof(Snapshot));
     return fmi2OK;
@@ -499,11 +544,18 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
         return fmi2Error;
     }
     memcpy(&header, serializedState, sizeof header);
-    char guid[40];
+    char guid[sizeof header.guid];
+    memset(guid, 0, sizeof guid);
     snprintf(guid, sizeof guid, "%s", VM_GUID);
     if (memcmp(header.magic, SERIAL_MAGIC, sizeof SERIAL_MAGIC) != 0 ||
         memcmp(header.guid, guid, sizeof guid) != 0 || header.size != sizeof(Snapshot)) {
         ERROR_MSG(inst, "fmi2DeSerializeFMUstate: the bytes are not a state of this FMU build");
+        return fmi2Error;
+    }
+    const fmi2Byte *payload = serializedState + sizeof header;
+    if (header.checksum != fnv1a((const unsigned char *)payload, sizeof(Snapshot)) ||
+        !snapshot_is_sane(payload)) {
+        ERROR_MSG(inst, "fmi2DeSerializeFMUstate: the bytes are corrupted (checksum or contents)");
         return fmi2Error;
     }
     Snapshot *snap = (Snapshot *)*FMUstate;
@@ -514,7 +566,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
             return fmi2Error;
         }
     }
-    memcpy(snap, serializedState + sizeof header, sizeof(Snapshot));
+    memcpy(snap, payload, sizeof(Snapshot));
     *FMUstate = snap;
     return fmi2OK;
 }
@@ -652,10 +704,22 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
     return fmi2Discard;
 }
 
+/* A status kind this FMU does not provide: fmi2Discard, as the standard allows. */
+static fmi2Status no_such_status(fmi2Component c, const char *function, const void *value) {
+    Instance *inst = checked(c, function, STATUS_STATES);
+    if (inst == NULL) {
+        return fmi2Error;
+    }
+    if (value == NULL) {
+        ERROR_MSG(inst, "%s: value is NULL", function);
+        return fmi2Error;
+    }
+    return fmi2Discard;
+}
+
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
     (void)s;
-    (void)value;
-    return checked(c, "fmi2GetIntegerStatus", STATUS_STATES) == NULL ? fmi2Error : fmi2Discard;
+    return no_such_status(c, "fmi2GetIntegerStatus", value);
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
@@ -676,6 +740,5 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
     (void)s;
-    (void)value;
-    return checked(c, "fmi2GetStringStatus", STATUS_STATES) == NULL ? fmi2Error : fmi2Discard;
+    return no_such_status(c, "fmi2GetStringStatus", value);
 }
