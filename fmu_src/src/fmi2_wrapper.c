@@ -46,12 +46,17 @@ typedef struct {
     int stop_time_defined;
 } Snapshot;
 
+/* What logging needs; small, so that fmi2Instantiate can report before any instance exists. */
 typedef struct {
-    Snapshot run;
     fmi2CallbackFunctions cb;
     char name[128];
     int logging_on;
     unsigned categories;
+} LogContext;
+
+typedef struct {
+    LogContext log;
+    Snapshot run;
 } Instance;
 
 typedef struct {
@@ -67,12 +72,12 @@ static const double MAX_INTERNAL_STEPS_PER_CALL = 1e6;
 
 static const char SERIAL_MAGIC[8] = {'V', 'M', 'S', 'T', 'A', 'T', 'E', '2'};
 
-static void log_message(Instance *inst, fmi2Status status, unsigned category, const char *fmt, ...) {
-    if (inst == NULL || inst->cb.logger == NULL) {
+static void log_message(const LogContext *lc, fmi2Status status, unsigned category, const char *fmt, ...) {
+    if (lc == NULL || lc->cb.logger == NULL) {
         return;
     }
     const int always = status == fmi2Error || status == fmi2Fatal;
-    if (!always && !(inst->logging_on && (inst->categories & (category | CAT_ALL)))) {
+    if (!always && !(lc->logging_on && (lc->categories & (category | CAT_ALL)))) {
         return;
     }
     char buf[512];
@@ -89,10 +94,11 @@ static void log_message(Instance *inst, fmi2Status status, unsigned category, co
                       : category == CAT_EVENTS ? "logEvents"
                       : category == CAT_ERROR ? "logStatusError"
                                               : "logAll";
-    inst->cb.logger(inst->cb.componentEnvironment, inst->name, status, cat, buf);
+    lc->cb.logger(lc->cb.componentEnvironment, lc->name, status, cat, buf);
 }
 
-#define ERROR_MSG(inst, ...) log_message((inst), fmi2Error, CAT_ERROR, __VA_ARGS__)
+#define ERROR_MSG(inst, ...) log_message(&(inst)->log, fmi2Error, CAT_ERROR, __VA_ARGS__)
+#define CONTEXT_ERROR(lc, ...) log_message((lc), fmi2Error, CAT_ERROR, __VA_ARGS__)
 
 static const char *state_name(InstanceState s) {
     switch (s) {
@@ -153,8 +159,8 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
         }
         mask |= bit;
     }
-    inst->logging_on = loggingOn ? 1 : 0;
-    inst->categories = nCategories == 0 ? (CAT_WARNING | CAT_ERROR | CAT_EVENTS | CAT_ALL) : mask;
+    inst->log.logging_on = loggingOn ? 1 : 0;
+    inst->log.categories = nCategories == 0 ? (CAT_WARNING | CAT_ERROR | CAT_EVENTS | CAT_ALL) : mask;
     return fmi2OK;
 }
 
@@ -173,35 +179,35 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL; /* no logger to tell */
     }
     const char *name = (instanceName != NULL && instanceName[0] != '\0') ? instanceName : NULL;
-    Instance scratch;
+    LogContext scratch;
     memset(&scratch, 0, sizeof scratch);
     scratch.cb = *functions;
     snprintf(scratch.name, sizeof scratch.name, "%s", name ? name : "(unnamed)");
     if (functions->allocateMemory == NULL || functions->freeMemory == NULL) {
-        ERROR_MSG(&scratch, "fmi2Instantiate: allocateMemory or freeMemory is NULL");
+        CONTEXT_ERROR(&scratch, "fmi2Instantiate: allocateMemory or freeMemory is NULL");
         return NULL;
     }
     if (name == NULL) {
-        ERROR_MSG(&scratch, "fmi2Instantiate: instanceName is NULL or empty");
+        CONTEXT_ERROR(&scratch, "fmi2Instantiate: instanceName is NULL or empty");
         return NULL;
     }
     if (fmuType != fmi2CoSimulation) {
-        ERROR_MSG(&scratch, "fmi2Instantiate: only Co-Simulation is supported");
+        CONTEXT_ERROR(&scratch, "fmi2Instantiate: only Co-Simulation is supported");
         return NULL;
     }
     if (fmuGUID == NULL || strcmp(fmuGUID, VM_GUID) != 0) {
-        ERROR_MSG(&scratch, "fmi2Instantiate: GUID '%s' does not match this binary's '%s'",
-                  fmuGUID ? fmuGUID : "(NULL)", VM_GUID);
+        CONTEXT_ERROR(&scratch, "fmi2Instantiate: GUID '%s' does not match this binary's '%s'",
+                      fmuGUID ? fmuGUID : "(NULL)", VM_GUID);
         return NULL;
     }
     Instance *inst = (Instance *)functions->allocateMemory(1, sizeof(Instance));
     if (inst == NULL) {
-        ERROR_MSG(&scratch, "fmi2Instantiate: out of memory");
+        CONTEXT_ERROR(&scratch, "fmi2Instantiate: out of memory");
         return NULL;
     }
-    memcpy(inst, &scratch, sizeof scratch);
-    inst->logging_on = loggingOn ? 1 : 0;
-    inst->categories = CAT_WARNING | CAT_ERROR | CAT_EVENTS | CAT_ALL;
+    scratch.logging_on = loggingOn ? 1 : 0;
+    scratch.categories = CAT_WARNING | CAT_ERROR | CAT_EVENTS | CAT_ALL;
+    inst->log = scratch;
     reset_run(inst);
     return inst;
 }
@@ -209,7 +215,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 void fmi2FreeInstance(fmi2Component c) {
     Instance *inst = (Instance *)c;
     if (inst != NULL) {
-        inst->cb.freeMemory(inst);
+        inst->log.cb.freeMemory(inst);
     }
 }
 
@@ -262,7 +268,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     if (initialize_model(inst, "fmi2ExitInitializationMode") != fmi2OK) {
         return fmi2Error;
     }
-    log_message(inst, fmi2OK, CAT_EVENTS, "initialized: mass %g kg, internal step %g s, v0 %g m/s",
+    log_message(&inst->log, fmi2OK, CAT_EVENTS, "initialized: mass %g kg, internal step %g s, v0 %g m/s",
                 inst->run.model.p.mass, inst->run.model.p.internal_step, inst->run.model.p.v0);
     inst->run.state = ST_STEP_COMPLETE;
     return fmi2OK;
@@ -449,7 +455,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     }
     Snapshot *snap = (Snapshot *)*FMUstate;
     if (snap == NULL) {
-        snap = (Snapshot *)inst->cb.allocateMemory(1, sizeof(Snapshot));
+        snap = (Snapshot *)inst->log.cb.allocateMemory(1, sizeof(Snapshot));
         if (snap == NULL) {
             ERROR_MSG(inst, "fmi2GetFMUstate: out of memory");
             return fmi2Error;
@@ -483,7 +489,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
         return fmi2Error;
     }
     if (*FMUstate != NULL) {
-        inst->cb.freeMemory(*FMUstate);
+        inst->log.cb.freeMemory(*FMUstate);
         *FMUstate = NULL;
     }
     return fmi2OK;
@@ -560,7 +566,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     }
     Snapshot *snap = (Snapshot *)*FMUstate;
     if (snap == NULL) {
-        snap = (Snapshot *)inst->cb.allocateMemory(1, sizeof(Snapshot));
+        snap = (Snapshot *)inst->log.cb.allocateMemory(1, sizeof(Snapshot));
         if (snap == NULL) {
             ERROR_MSG(inst, "fmi2DeSerializeFMUstate: out of memory");
             return fmi2Error;
