@@ -40,6 +40,14 @@ add_custom_command(
 
 set(WARNINGS -Wall -Wextra -Werror)
 
+# Checking builds (both off by default, so the FMU build is unchanged): VM_TESTS adds the C test
+# driver tests/fmi_driver.c, which dlopen()s the library; VM_SANITIZE instruments the library and
+# the driver with AddressSanitizer and UndefinedBehaviorSanitizer (any report aborts the run).
+option(VM_TESTS "Build the C test driver (tests/fmi_driver.c)" OFF)
+option(VM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+set(SANITIZE_FLAGS -fsanitize=address,undefined,float-cast-overflow -fno-omit-frame-pointer
+    -fno-sanitize-recover=all)
+
 add_library(VehiclePlant SHARED ${MODEL_SOURCES} ${WRAPPER_SOURCES} ${GEN_DIR}/vm_variables.c)
 set_target_properties(VehiclePlant PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidden)
 target_include_directories(VehiclePlant PRIVATE src ${GEN_DIR} ${FMI_HEADERS_DIR})
@@ -48,11 +56,29 @@ target_link_libraries(VehiclePlant PRIVATE m)
 if(NOT APPLE)
     target_link_options(VehiclePlant PRIVATE -Wl,--no-undefined)
 endif()
+if(VM_SANITIZE)
+    target_compile_options(VehiclePlant PRIVATE ${SANITIZE_FLAGS})
+    target_link_options(VehiclePlant PRIVATE ${SANITIZE_FLAGS})
+endif()
 
 add_executable(vm_bench bench/vm_bench.c ${MODEL_SOURCES} ${GEN_DIR}/vm_variables.c)
 target_include_directories(vm_bench PRIVATE src ${GEN_DIR})
 target_compile_options(vm_bench PRIVATE ${WARNINGS})
 target_link_libraries(vm_bench PRIVATE m)
+
+if(VM_TESTS)
+    # The driver takes the GUID and the value references from the generated header, so it
+    # always matches the library built next to it.
+    add_executable(fmi_driver tests/fmi_driver.c ${GEN_DIR}/vm_variables.c
+                              ${GEN_DIR}/vm_variables.h)
+    target_include_directories(fmi_driver PRIVATE src ${GEN_DIR} ${FMI_HEADERS_DIR})
+    target_compile_options(fmi_driver PRIVATE ${WARNINGS})
+    target_link_libraries(fmi_driver PRIVATE ${CMAKE_DL_LIBS} m)
+    if(VM_SANITIZE)
+        target_compile_options(fmi_driver PRIVATE ${SANITIZE_FLAGS})
+        target_link_options(fmi_driver PRIVATE ${SANITIZE_FLAGS})
+    endif()
+endif()
 
 # Assemble and zip the FMU: modelDescription.xml, binaries/linux64, sources/ (with the
 # generated files and buildDescription.xml, so that `fmpy compile` can rebuild it elsewhere).

@@ -1,0 +1,99 @@
+"""Builds the C test driver (fmu_src/tests/fmi_driver.c) next to its own build of the FMU library.
+
+Two variants of one CMake configuration (-DVM_TESTS=ON): "sanitize" instruments the library and
+the driver with AddressSanitizer and UndefinedBehaviorSanitizer (FMU-020), "plain" is the
+optimized build with debug info that valgrind runs (FMU-021). Each is built once per source hash
+into <cache>/fmu-tests/<hash>-<variant>/ under a file lock, so pytest-xdist workers wait for the
+first build instead of racing; the FMU build itself (models.fmu_build) is not touched.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from filelock import FileLock
+
+from models.fmu_build import (
+    MODEL_IDENTIFIER,
+    SOURCE_DIR,
+    FmuBuildError,
+    cache_root,
+    fmi_headers_dir,
+)
+from models.fmu_build import source_hash as fmu_source_hash
+
+VARIANTS = {"sanitize": "-DVM_SANITIZE=ON", "plain": "-DVM_SANITIZE=OFF"}
+DRIVER = "fmi_driver"
+_DONE = "build-complete"
+
+
+@dataclass(frozen=True)
+class DriverBuild:
+    """The driver program and the library it was built with (same sources, same GUID)."""
+
+    variant: str
+    driver: Path
+    library: Path
+
+
+def ensure_driver(variant: str, source_dir: Path = SOURCE_DIR) -> DriverBuild:
+    """Returns the driver build of the current sources in this variant, building it if needed."""
+    if variant not in VARIANTS:
+        raise ValueError(f"variant {variant!r} is not one of {sorted(VARIANTS)}")
+    key = f"{fmu_source_hash(source_dir)}-{variant}"
+    target = cache_root() / "fmu-tests" / key
+    build = DriverBuild(
+        variant=variant, driver=target / DRIVER, library=target / f"{MODEL_IDENTIFIER}.so"
+    )
+    if (target / _DONE).is_file():
+        return build
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with FileLock(str(target.parent / f"{key}.lock")):
+        if not (target / _DONE).is_file():
+            _build(source_dir, target, build)
+    return build
+
+
+def _run(command: list[str]) -> None:
+    try:
+        result = subprocess.run(command, capture_output=True, text=True, check=False)
+    except FileNotFoundError as exc:
+        raise FmuBuildError(f"cannot run {command[0]!r}: {exc}; install CMake >= 3.16") from exc
+    if result.returncode != 0:
+        raise FmuBuildError(
+            f"building the C test driver failed: {' '.join(command)} exited with "
+            f"{result.returncode}\n{result.stdout}\n{result.stderr}"
+        )
+
+
+def _build(source_dir: Path, target: Path, build: DriverBuild) -> None:
+    if shutil.which("cmake") is None:
+        raise FmuBuildError("cmake was not found on PATH; install CMake >= 3.16 and a C compiler")
+    if target.exists():
+        shutil.rmtree(target)
+    work = target / "build"
+    work.mkdir(parents=True)
+    configure = [
+        "cmake",
+        "-S",
+        str(source_dir),
+        "-B",
+        str(work),
+        "-DCMAKE_BUILD_TYPE=RelWithDebInfo",
+        f"-DFMI_HEADERS_DIR={fmi_headers_dir()}",
+        f"-DPython3_EXECUTABLE={sys.executable}",
+        "-DVM_TESTS=ON",
+        VARIANTS[build.variant],
+    ]
+    if shutil.which("ninja"):
+        configure += ["-G", "Ninja"]
+    _run(configure)
+    _run(["cmake", "--build", str(work), "--target", DRIVER, MODEL_IDENTIFIER])
+    shutil.copy2(work / DRIVER, build.driver)
+    shutil.copy2(work / f"{MODEL_IDENTIFIER}.so", build.library)
+    shutil.rmtree(work)
+    (target / _DONE).write_text(f"{build.variant}\n")
