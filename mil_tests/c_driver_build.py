@@ -10,20 +10,12 @@ first build instead of racing; the FMU build itself (models.fmu_build) is not to
 from __future__ import annotations
 
 import shutil
-import subprocess
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from filelock import FileLock
 
-from models.fmu_build import (
-    MODEL_IDENTIFIER,
-    SOURCE_DIR,
-    FmuBuildError,
-    cache_root,
-    fmi_headers_dir,
-)
+from models.fmu_build import MODEL_IDENTIFIER, SOURCE_DIR, cache_root, cmake_build
 from models.fmu_build import source_hash as fmu_source_hash
 
 VARIANTS = {"sanitize": "-DVM_SANITIZE=ON", "plain": "-DVM_SANITIZE=OFF"}
@@ -58,41 +50,19 @@ def ensure_driver(variant: str, source_dir: Path = SOURCE_DIR) -> DriverBuild:
     return build
 
 
-def _run(command: list[str]) -> None:
-    try:
-        result = subprocess.run(command, capture_output=True, text=True, check=False)
-    except FileNotFoundError as exc:
-        raise FmuBuildError(f"cannot run {command[0]!r}: {exc}; install CMake >= 3.16") from exc
-    if result.returncode != 0:
-        raise FmuBuildError(
-            f"building the C test driver failed: {' '.join(command)} exited with "
-            f"{result.returncode}\n{result.stdout}\n{result.stderr}"
-        )
-
-
 def _build(source_dir: Path, target: Path, build: DriverBuild) -> None:
-    if shutil.which("cmake") is None:
-        raise FmuBuildError("cmake was not found on PATH; install CMake >= 3.16 and a C compiler")
     if target.exists():
         shutil.rmtree(target)
     work = target / "build"
     work.mkdir(parents=True)
-    configure = [
-        "cmake",
-        "-S",
-        str(source_dir),
-        "-B",
-        str(work),
-        "-DCMAKE_BUILD_TYPE=RelWithDebInfo",
-        f"-DFMI_HEADERS_DIR={fmi_headers_dir()}",
-        f"-DPython3_EXECUTABLE={sys.executable}",
-        "-DVM_TESTS=ON",
-        VARIANTS[build.variant],
-    ]
-    if shutil.which("ninja"):
-        configure += ["-G", "Ninja"]
-    _run(configure)
-    _run(["cmake", "--build", str(work), "--target", DRIVER, MODEL_IDENTIFIER])
+    cmake_build(
+        source_dir,
+        work,
+        what="the C test driver",
+        build_type="RelWithDebInfo",
+        options=("-DVM_TESTS=ON", VARIANTS[build.variant]),
+        targets=(DRIVER, MODEL_IDENTIFIER),
+    )
     shutil.copy2(work / DRIVER, build.driver)
     shutil.copy2(work / f"{MODEL_IDENTIFIER}.so", build.library)
     shutil.rmtree(work)

@@ -26,46 +26,25 @@ from ctypes import byref, c_char_p, c_double, c_int, c_size_t, c_void_p
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-try:
-    from fmi2_ctypes import (
-        CO_SIMULATION,
-        DISCARD,
-        DIVERGING_STEP,
-        ERROR,
-        INCONSISTENT,
-        LAST_SUCCESSFUL_TIME,
-        LEGAL,
-        OK,
-        STATES,
-        TERMINATED_KIND,
-        UNSTABLE,
-        UNSTABLE_V0,
-        Fmi2,
-        Variable,
-        doubles,
-        read_variables,
-        uints,
-    )
-except ModuleNotFoundError:  # run as `python -m mil_tests.fmu_fuzz` from the repository root
-    from mil_tests.fmi2_ctypes import (
-        CO_SIMULATION,
-        DISCARD,
-        DIVERGING_STEP,
-        ERROR,
-        INCONSISTENT,
-        LAST_SUCCESSFUL_TIME,
-        LEGAL,
-        OK,
-        STATES,
-        TERMINATED_KIND,
-        UNSTABLE,
-        UNSTABLE_V0,
-        Fmi2,
-        Variable,
-        doubles,
-        read_variables,
-        uints,
-    )
+from fmi2_ctypes import (
+    CO_SIMULATION,
+    DISCARD,
+    DIVERGING_STEP,
+    ERROR,
+    INCONSISTENT,
+    LAST_SUCCESSFUL_TIME,
+    LEGAL,
+    OK,
+    STATES,
+    TERMINATED_KIND,
+    UNSTABLE,
+    UNSTABLE_V0,
+    Fmi2,
+    Variable,
+    doubles,
+    read_variables,
+    uints,
+)
 
 STATUS_NAMES = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
 BAD_VALUES = (math.nan, math.inf, -math.inf, 1e308, -1e308)

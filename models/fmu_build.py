@@ -91,39 +91,55 @@ def ensure_fmu() -> Path:
     return ensure_build().fmu
 
 
-def _run(command: list[str], cwd: Path) -> None:
+def _run(command: list[str], what: str) -> None:
     try:
-        result = subprocess.run(command, cwd=cwd, capture_output=True, text=True, check=False)
+        result = subprocess.run(command, capture_output=True, text=True, check=False)
     except FileNotFoundError as exc:
         raise FmuBuildError(f"cannot run {command[0]!r}: {exc}; install CMake >= 3.16") from exc
     if result.returncode != 0:
         raise FmuBuildError(
-            f"building the FMU failed: {' '.join(command)} exited with {result.returncode}\n"
+            f"building {what} failed: {' '.join(command)} exited with {result.returncode}\n"
             f"{result.stdout}\n{result.stderr}"
         )
 
 
-def _build(source_dir: Path, target: Path, build: FmuBuild) -> None:
+def cmake_build(
+    source_dir: Path,
+    work: Path,
+    *,
+    what: str,
+    build_type: str = "Release",
+    options: tuple[str, ...] = (),
+    targets: tuple[str, ...] = (),
+) -> None:
+    """Configures and builds the FMU sources into `work` against fmpy's FMI headers (Ninja when
+    it is installed); `options` are extra -D settings, `targets` the targets to build (all if
+    empty). Failures raise FmuBuildError with the tool's output, naming `what` was built."""
     if shutil.which("cmake") is None:
         raise FmuBuildError("cmake was not found on PATH; install CMake >= 3.16 and a C compiler")
-    if target.exists():
-        shutil.rmtree(target)
-    work = target / "build"
-    work.mkdir(parents=True)
     configure = [
         "cmake",
         "-S",
         str(source_dir),
         "-B",
         str(work),
-        "-DCMAKE_BUILD_TYPE=Release",
+        f"-DCMAKE_BUILD_TYPE={build_type}",
         f"-DFMI_HEADERS_DIR={fmi_headers_dir()}",
         f"-DPython3_EXECUTABLE={sys.executable}",
+        *options,
     ]
     if shutil.which("ninja"):
         configure += ["-G", "Ninja"]
-    _run(configure, target)
-    _run(["cmake", "--build", str(work)], target)
+    _run(configure, what)
+    _run(["cmake", "--build", str(work), *(["--target", *targets] if targets else [])], what)
+
+
+def _build(source_dir: Path, target: Path, build: FmuBuild) -> None:
+    if target.exists():
+        shutil.rmtree(target)
+    work = target / "build"
+    work.mkdir(parents=True)
+    cmake_build(source_dir, work, what="the FMU")
     shutil.copy2(work / f"{MODEL_IDENTIFIER}.fmu", build.fmu)
     shutil.copy2(work / "vm_bench", build.bench)
     with zipfile.ZipFile(build.fmu) as archive:
