@@ -12,6 +12,7 @@ import os
 import re
 import shutil
 import subprocess
+import warnings
 from pathlib import Path
 
 import pytest
@@ -23,6 +24,9 @@ SANITIZER_ENV = {
     "ASAN_OPTIONS": "detect_leaks=1:abort_on_error=1",
     "UBSAN_OPTIONS": "print_stacktrace=1:halt_on_error=1",
 }
+# LeakSanitizer stops the process's threads with ptrace; where the host forbids that, it dies
+# with this message instead of checking, and leaks are left to valgrind (FMU-021).
+LSAN_UNAVAILABLE = "LeakSanitizer has encountered a fatal error"
 SANITIZER_REPORTS = ("ERROR: AddressSanitizer", "runtime error:", "LeakSanitizer")
 VALGRIND_ARGS = [
     "--leak-check=full",
@@ -50,8 +54,21 @@ FAULTS = [
 
 @pytest.fixture(scope="module")
 def sanitized() -> DriverBuild:
-    """The ASan + UBSan build of the driver and the library."""
-    return ensure_driver("sanitize")
+    """The ASan + UBSan build of the driver and the library, with LeakSanitizer where it runs."""
+    build = ensure_driver("sanitize")
+    probe = run(build, "selftest-fmu-leak")
+    if LSAN_UNAVAILABLE in probe.stderr:
+        warnings.warn(
+            "LeakSanitizer cannot run on this host (ptrace is refused); the sanitizer runs go on "
+            "with detect_leaks=0 and leaks are checked by valgrind (FMU-021)",
+            stacklevel=1,
+        )
+        SANITIZER_ENV["ASAN_OPTIONS"] = "detect_leaks=0:abort_on_error=1"
+    return build
+
+
+def lsan_enabled() -> bool:
+    return "detect_leaks=1" in SANITIZER_ENV["ASAN_OPTIONS"]
 
 
 @pytest.fixture(scope="module")
@@ -143,6 +160,8 @@ def test_sanitized_simulation_and_cycles_without_a_report(sanitized, args, min_c
 @pytest.mark.parametrize(("fault", "report", "where"), FAULTS, ids=[f[0] for f in FAULTS])
 def test_sanitizers_report_a_deliberate_fault(sanitized, fault, report, where):
     """The positive control: the instrumentation is live in the driver and in the library."""
+    if fault == "fmu-leak" and not lsan_enabled():
+        pytest.xfail("LeakSanitizer cannot run on this host; valgrind's leak control stands in")
     result = run(sanitized, f"selftest-{fault}")
     assert result.returncode != 0, result.stdout
     assert report in result.stderr, result.stderr[-4000:]
