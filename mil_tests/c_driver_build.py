@@ -13,14 +13,11 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-from filelock import FileLock
-
-from models.fmu_build import MODEL_IDENTIFIER, SOURCE_DIR, cache_root, cmake_build
+from models.fmu_build import MODEL_IDENTIFIER, SOURCE_DIR, build_once, cache_root, cmake_build
 from models.fmu_build import source_hash as fmu_source_hash
 
 VARIANTS = {"sanitize": "-DVM_SANITIZE=ON", "plain": "-DVM_SANITIZE=OFF"}
 DRIVER = "fmi_driver"
-_DONE = "build-complete"
 
 
 @dataclass(frozen=True)
@@ -41,20 +38,11 @@ def ensure_driver(variant: str, source_dir: Path = SOURCE_DIR) -> DriverBuild:
     build = DriverBuild(
         variant=variant, driver=target / DRIVER, library=target / f"{MODEL_IDENTIFIER}.so"
     )
-    if (target / _DONE).is_file():
-        return build
-    target.parent.mkdir(parents=True, exist_ok=True)
-    with FileLock(str(target.parent / f"{key}.lock")):
-        if not (target / _DONE).is_file():
-            _build(source_dir, target, build)
+    build_once(target, lambda work: _build(source_dir, work, build))
     return build
 
 
-def _build(source_dir: Path, target: Path, build: DriverBuild) -> None:
-    if target.exists():
-        shutil.rmtree(target)
-    work = target / "build"
-    work.mkdir(parents=True)
+def _build(source_dir: Path, work: Path, build: DriverBuild) -> None:
     cmake_build(
         source_dir,
         work,
@@ -65,5 +53,3 @@ def _build(source_dir: Path, target: Path, build: DriverBuild) -> None:
     )
     shutil.copy2(work / DRIVER, build.driver)
     shutil.copy2(work / f"{MODEL_IDENTIFIER}.so", build.library)
-    shutil.rmtree(work)
-    (target / _DONE).write_text(f"{build.variant}\n")

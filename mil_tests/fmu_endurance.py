@@ -14,15 +14,9 @@ import ctypes
 import json
 import os
 import sys
+from pathlib import Path
 
-from fmpy import calloc, free, read_model_description
-from fmpy.fmi2 import (
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-    fmi2StepFinishedTYPE,
-)
+from fmi2_ctypes import CO_SIMULATION, Fmi2, binary_path, doubles, read_variables, uints
 
 WARMUP = 100
 PAGE = os.sysconf("SC_PAGE_SIZE")
@@ -34,43 +28,14 @@ def rss_bytes() -> int:
         return int(f.read().split()[1]) * PAGE
 
 
-def _bind(lib: ctypes.CDLL) -> None:
-    p, d, u, sz = ctypes.c_void_p, ctypes.c_double, ctypes.c_uint, ctypes.c_size_t
-    i = ctypes.c_int
-    signatures = {
-        "fmi2Instantiate": ([ctypes.c_char_p, i, ctypes.c_char_p, ctypes.c_char_p, p, i, i], p),
-        "fmi2FreeInstance": ([p], None),
-        "fmi2SetupExperiment": ([p, i, d, d, i, d], i),
-        "fmi2EnterInitializationMode": ([p], i),
-        "fmi2ExitInitializationMode": ([p], i),
-        "fmi2SetReal": ([p, ctypes.POINTER(u), sz, ctypes.POINTER(d)], i),
-        "fmi2DoStep": ([p, d, d, i], i),
-        "fmi2GetFMUstate": ([p, ctypes.POINTER(p)], i),
-        "fmi2SetFMUstate": ([p, p], i),
-        "fmi2FreeFMUstate": ([p, ctypes.POINTER(p)], i),
-        "fmi2SerializedFMUstateSize": ([p, p, ctypes.POINTER(sz)], i),
-        "fmi2SerializeFMUstate": ([p, p, ctypes.c_char_p, sz], i),
-        "fmi2Terminate": ([p], i),
-    }
-    for name, (args, res) in signatures.items():
-        fn = getattr(lib, name)
-        fn.argtypes, fn.restype = args, res
-
-
 def run(unzipped: str, cycles: int, leak_states: bool) -> dict[str, float]:
-    md = read_model_description(unzipped)
-    lib = ctypes.CDLL(os.path.join(unzipped, "binaries", "linux64", "VehiclePlant.so"))
-    _bind(lib)
-    cb = fmi2CallbackFunctions()
-    cb.logger = fmi2CallbackLoggerTYPE(lambda *a: None)
-    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    cb.stepFinished = fmi2StepFinishedTYPE()
-    cb_ref = ctypes.byref(cb)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    vrs = (ctypes.c_uint * 2)(vr["v0"], vr["steering_wheel_angle_cmd"])
-    vals = (ctypes.c_double * 2)(20.0, 1.0)
-    name, guid, res = b"endurance", md.guid.encode(), b"file:///nowhere"
+    guid, variables = read_variables(Path(unzipped))
+    lib = Fmi2(binary_path(Path(unzipped)), guid)
+    callbacks = lib.callbacks()  # kept alive: the FMU holds its function pointers
+    cb_ref = ctypes.byref(callbacks)
+    vrs = uints([variables["v0"].vr, variables["steering_wheel_angle_cmd"].vr])
+    vals = doubles([20.0, 1.0])
+    name, res = b"endurance", b"file:///nowhere"
     state = ctypes.c_void_p()
     size = ctypes.c_size_t()
     buf = ctypes.create_string_buffer(1)
@@ -80,7 +45,7 @@ def run(unzipped: str, cycles: int, leak_states: bool) -> dict[str, float]:
     for k in range(cycles):
         if k == WARMUP:
             rss_warm = rss_bytes()
-        c = lib.fmi2Instantiate(name, 1, guid, res, cb_ref, 0, 0)
+        c = lib.fmi2Instantiate(name, CO_SIMULATION, lib.guid, res, cb_ref, 0, 0)
         if not c:
             failures += 1
             continue

@@ -15,6 +15,7 @@ import shutil
 import subprocess
 import sys
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -77,13 +78,30 @@ def ensure_build(source_dir: Path = SOURCE_DIR) -> FmuBuild:
         unzipped=target / MODEL_IDENTIFIER,
         bench=target / "vm_bench",
     )
-    if (target / _DONE).is_file():
-        return build
-    target.parent.mkdir(parents=True, exist_ok=True)
-    with FileLock(str(target.parent / f"{key}.lock")):
-        if not (target / _DONE).is_file():
-            _build(source_dir, target, build)
+    build_once(target, lambda work: _build(source_dir, work, build))
     return build
+
+
+def build_once(target: Path, make: Callable[[Path], None]) -> None:
+    """Runs `make(work)` for a fresh `target` folder unless a finished build is already there.
+
+    A file lock next to `target` makes parallel processes (pytest-xdist, campaign workers) wait
+    for the first build instead of racing; `make` builds in `target/build` and copies what it
+    keeps into `target`; the build folder is removed and a marker file says the build finished.
+    """
+    if (target / _DONE).is_file():
+        return
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with FileLock(str(target.parent / f"{target.name}.lock")):
+        if (target / _DONE).is_file():
+            return
+        if target.exists():
+            shutil.rmtree(target)
+        work = target / "build"
+        work.mkdir(parents=True)
+        make(work)
+        shutil.rmtree(work)
+        (target / _DONE).write_text(target.name + "\n")
 
 
 def ensure_fmu() -> Path:
@@ -134,15 +152,9 @@ def cmake_build(
     _run(["cmake", "--build", str(work), *(["--target", *targets] if targets else [])], what)
 
 
-def _build(source_dir: Path, target: Path, build: FmuBuild) -> None:
-    if target.exists():
-        shutil.rmtree(target)
-    work = target / "build"
-    work.mkdir(parents=True)
+def _build(source_dir: Path, work: Path, build: FmuBuild) -> None:
     cmake_build(source_dir, work, what="the FMU")
     shutil.copy2(work / f"{MODEL_IDENTIFIER}.fmu", build.fmu)
     shutil.copy2(work / "vm_bench", build.bench)
     with zipfile.ZipFile(build.fmu) as archive:
         archive.extractall(build.unzipped)
-    shutil.rmtree(work)
-    (target / _DONE).write_text(build.hash + "\n")

@@ -678,13 +678,20 @@ fmi2Status fmi2CancelStep(fmi2Component c) {
     return fmi2Error;
 }
 
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    Instance *inst = checked(c, "fmi2GetStatus", STATUS_STATES);
-    if (inst == NULL) {
-        return fmi2Error;
+/* The instance of a status call if it is legal in its state and `value` is not NULL, else NULL
+ * (with a message). */
+static Instance *status_call(fmi2Component c, const char *function, const void *value) {
+    Instance *inst = checked(c, function, STATUS_STATES);
+    if (inst != NULL && value == NULL) {
+        ERROR_MSG(inst, "%s: value is NULL", function);
+        return NULL;
     }
-    if (value == NULL) {
-        ERROR_MSG(inst, "fmi2GetStatus: value is NULL");
+    return inst;
+}
+
+/* Status kinds this FMU does not provide answer fmi2Discard, as the standard allows. */
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+    if (status_call(c, "fmi2GetStatus", value) == NULL) {
         return fmi2Error;
     }
     if (s == fmi2DoStepStatus) {
@@ -695,12 +702,8 @@ fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *va
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    Instance *inst = checked(c, "fmi2GetRealStatus", STATUS_STATES);
+    Instance *inst = status_call(c, "fmi2GetRealStatus", value);
     if (inst == NULL) {
-        return fmi2Error;
-    }
-    if (value == NULL) {
-        ERROR_MSG(inst, "fmi2GetRealStatus: value is NULL");
         return fmi2Error;
     }
     if (s == fmi2LastSuccessfulTime) {
@@ -710,31 +713,13 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
     return fmi2Discard;
 }
 
-/* A status kind this FMU does not provide: fmi2Discard, as the standard allows. */
-static fmi2Status no_such_status(fmi2Component c, const char *function, const void *value) {
-    Instance *inst = checked(c, function, STATUS_STATES);
-    if (inst == NULL) {
-        return fmi2Error;
-    }
-    if (value == NULL) {
-        ERROR_MSG(inst, "%s: value is NULL", function);
-        return fmi2Error;
-    }
-    return fmi2Discard;
-}
-
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
     (void)s;
-    return no_such_status(c, "fmi2GetIntegerStatus", value);
+    return status_call(c, "fmi2GetIntegerStatus", value) == NULL ? fmi2Error : fmi2Discard;
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    Instance *inst = checked(c, "fmi2GetBooleanStatus", STATUS_STATES);
-    if (inst == NULL) {
-        return fmi2Error;
-    }
-    if (value == NULL) {
-        ERROR_MSG(inst, "fmi2GetBooleanStatus: value is NULL");
+    if (status_call(c, "fmi2GetBooleanStatus", value) == NULL) {
         return fmi2Error;
     }
     if (s == fmi2Terminated) {
@@ -746,5 +731,5 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
     (void)s;
-    return no_such_status(c, "fmi2GetStringStatus", value);
+    return status_call(c, "fmi2GetStringStatus", value) == NULL ? fmi2Error : fmi2Discard;
 }
