@@ -17,6 +17,7 @@ source, so the same inputs give bit-identical recordings.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -211,56 +212,171 @@ def simulate(
     `make_inputs(steering_wheel_angle=, brake_decel=, drive_torque=, mu=)` builds the plant's
     input record; the plant's `step(inputs, h)` returns outputs with the EgoState fields.
     """
-    config = config or LoopConfig()
-    h = config.step
-    ratio = round(config.controller_period / h)
-    if ratio < 1 or abs(ratio * h - config.controller_period) > 1e-12:
-        raise UserError(
-            f"controller period {config.controller_period} s is not a whole multiple "
-            f"of the communication step {h} s"
+    return Loop(scenario, plant, make_inputs, controller, geometry, config).run()
+
+
+@dataclass(frozen=True)
+class Fork:
+    """The whole bench state at the top of communication step `k` (before the actors' events,
+    the driver and the controller at t_k): the plant's serialized FMU state, deep copies of the
+    actors, sensor (with its random generator), driver and collision monitor, the held command
+    and the samples recorded before t_k. Picklable, so a branch may run in another process on
+    another plant instance of the same FMU build."""
+
+    scenario: Scenario
+    geometry: EgoGeometry
+    config: LoopConfig
+    k: int
+    plant_state: Any
+    world: tuple[Any, ...]  # (actors, sensor, driver, monitor), private copies
+    out: Any
+    footprint: EgoSample
+    cmd: ActuatorCommand
+    diag: Diagnostics
+    detected: frozenset[int]
+    n_objects: int
+    rows: tuple[tuple[float, ...], ...]  # the samples before t_k, in `channels` order
+    plans: tuple[tuple[float, Plan], ...]
+
+    @property
+    def t(self) -> float:
+        return self.k * self.config.step
+
+
+class Loop:
+    """The co-simulation master as a stepper: `run` steps it to the end; `fork` captures the
+    bench state between two steps, and `Loop.resume` continues from a fork with any
+    controller (the original's recorded commands, or a fixed command law)."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        plant: PlantLike,
+        make_inputs: Callable[..., Any],
+        controller: ControllerLike,
+        geometry: EgoGeometry,
+        config: LoopConfig | None = None,
+    ) -> None:
+        config = config or LoopConfig()
+        h = config.step
+        ratio = round(config.controller_period / h)
+        if ratio < 1 or abs(ratio * h - config.controller_period) > 1e-12:
+            raise UserError(
+                f"controller period {config.controller_period} s is not a whole multiple "
+                f"of the communication step {h} s"
+            )
+        self.scenario, self.plant, self.geometry, self.config = scenario, plant, geometry, config
+        self.controller = controller
+        self._make_inputs = make_inputs
+        self._ratio = ratio
+        self._n_steps = round(scenario.duration / h)
+        primary = scenario.primary_actor
+        self._i_primary = scenario.actors.index(primary) if primary is not None else None
+        self.actors = [Actor(spec) for spec in scenario.actors]
+        self.sensor: Sensor | None = Sensor(scenario.sensor)
+        self.driver = Driver(scenario.driver)
+        self.monitor = CollisionMonitor(
+            geometry.length, geometry.width, scenario.actors, config.collision_step
         )
-    n_steps = round(scenario.duration / h)
-    road = scenario.road
-    actors = [Actor(spec) for spec in scenario.actors]
-    primary = scenario.primary_actor
-    i_primary = scenario.actors.index(primary) if primary is not None else None
-    sensor = Sensor(scenario.sensor)
-    driver = Driver(scenario.driver)
-    monitor = CollisionMonitor(
-        geometry.length, geometry.width, scenario.actors, config.collision_step
-    )
-    extra = plant_channels(plant.outputs)
-    channels = (
-        EGO_CHANNELS
-        + tuple(c for _, _, c in extra)
-        + tuple(c for a in scenario.actors for c in actor_channels(a.name))
-    )
-    # each plant output once; a per-wheel one fills its four channels in wheel order
-    extra_fields = list(dict.fromkeys((attr, wheel is not None) for attr, wheel, _ in extra))
-    table: list[list[Any]] = []  # one row per sample, columns in `channels` order
-    plans: list[tuple[float, Plan]] = []
-    ego = ego_state(plant.outputs, 0.0)
-    footprint = _footprint_sample(0.0, ego, geometry)
-    out = plant.outputs
-    cmd = ActuatorCommand(0.0, 0.0, 0.0)
-    diag = Diagnostics(mode=Mode.NORMAL, reason="not started")
-    detected: set[int] = set()
-    n_objects = 0
-    k = 0
-    while True:
+        self.recorder = Recorder(scenario, plant.outputs)
+        self.plans: list[tuple[float, Plan]] = []
+        self.commands: dict[int, tuple[ActuatorCommand, Diagnostics]] = {}
+        self.k = 0
+        self.done = False
+        self._out = plant.outputs
+        self._ego = ego_state(self._out, 0.0)
+        self._footprint = _footprint_sample(0.0, self._ego, geometry)
+        self._cmd = ActuatorCommand(0.0, 0.0, 0.0)
+        self._diag = Diagnostics(mode=Mode.NORMAL, reason="not started")
+        self._detected: set[int] = set()
+        self._n_objects = 0
+
+    @classmethod
+    def resume(
+        cls,
+        fork: Fork,
+        plant: Any,
+        make_inputs: Callable[..., Any],
+        controller: ControllerLike,
+        *,
+        sense: bool = True,
+        driver: Driver | None = None,
+    ) -> Loop:
+        """A loop that continues `fork` on `plant` (set to the fork's FMU state here) with
+        `controller`. `sense=False` leaves the sensor out (for command laws that read no
+        objects; the detection channels then record nothing); `driver` replaces the fork's."""
+        plant.set_state(fork.plant_state)
+        loop = cls(fork.scenario, plant, make_inputs, controller, fork.geometry, fork.config)
+        actors, sensor, fork_driver, monitor = copy.deepcopy(fork.world)
+        loop.actors, loop.monitor = actors, monitor
+        loop.sensor = sensor if sense else None
+        loop.driver = driver if driver is not None else fork_driver
+        loop.recorder.rows = list(fork.rows)
+        loop.plans = list(fork.plans)
+        loop.k = fork.k
+        loop._out = fork.plant_state.outputs
+        loop._ego = ego_state(loop._out, fork.k * fork.config.step)
+        loop._footprint = fork.footprint
+        loop._cmd, loop._diag = fork.cmd, fork.diag
+        loop._detected, loop._n_objects = set(fork.detected), fork.n_objects
+        return loop
+
+    def fork(self) -> Fork:
+        """The bench state now, between two steps (see `Fork`)."""
+        return Fork(
+            scenario=self.scenario,
+            geometry=self.geometry,
+            config=self.config,
+            k=self.k,
+            plant_state=self.plant.get_state(),
+            world=copy.deepcopy((self.actors, self.sensor, self.driver, self.monitor)),
+            out=self._out,
+            footprint=self._footprint,
+            cmd=self._cmd,
+            diag=self._diag,
+            detected=frozenset(self._detected),
+            n_objects=self._n_objects,
+            rows=tuple(self.recorder.rows),
+            plans=tuple(self.plans),
+        )
+
+    def run(self, until_k: int | None = None) -> Recording:
+        """Step to the end of the scenario (or first contact), or until step `until_k`."""
+        while not self.done and (until_k is None or self.k < until_k):
+            self.step()
+        return self.recording()
+
+    def recording(self) -> Recording:
+        return Recording(
+            self.recorder.channels,
+            self.recorder.columns(),
+            tuple(self.plans),
+            self.monitor.contact,
+            self.monitor.min_distance,
+        )
+
+    def step(self) -> None:
+        """Record the sample at t_k and, unless the run is over, advance the bench to t_k+1."""
+        config, geometry, road = self.config, self.geometry, self.scenario.road
+        h, k, ego, out = config.step, self.k, self._ego, self._out
         t = k * h
         c, s = math.cos(ego.yaw), math.sin(ego.yaw)
         x_front = ego.x + geometry.cg_to_front * c
-        pose = EgoPose(x_front, ego.y + geometry.cg_to_front * s, ego.yaw)
-        gaps = [a.near_face_x() - x_front for a in actors]
-        for a, gap in zip(actors, gaps, strict=True):
+        gaps = [a.near_face_x() - x_front for a in self.actors]
+        for a, gap in zip(self.actors, gaps, strict=True):
             a.update(t, gap)
-        action = driver.step(t, gaps[i_primary] if i_primary is not None else math.inf)
-        done = k >= n_steps or (config.stop_on_collision and monitor.contact is not None)
-        if not done and k % ratio == 0:
-            detections = sensor.measure(t, pose, actors)
-            detected = {d.id for d in detections}
-            n_objects = len(detections)
+        action = self.driver.step(
+            t, gaps[self._i_primary] if self._i_primary is not None else math.inf
+        )
+        done = k >= self._n_steps or (config.stop_on_collision and self.monitor.contact is not None)
+        if not done and k % self._ratio == 0:
+            if self.sensor is not None:
+                pose = EgoPose(x_front, ego.y + geometry.cg_to_front * s, ego.yaw)
+                detections = self.sensor.measure(t, pose, self.actors)
+            else:
+                detections = []
+            self._detected = {d.id for d in detections}
+            self._n_objects = len(detections)
             inp = ControllerInput(
                 ego=ego,
                 objects=tuple(to_sensed(d) for d in detections),
@@ -269,49 +385,108 @@ def simulate(
                 ),
                 driver=DriverInput(action.steer_torque, action.brake_pedal, action.accel_pedal),
             )
-            cmd, diag = controller.step(inp)
-            if diag.plan is not None and (not plans or plans[-1][1] is not diag.plan):
-                plans.append((t, diag.plan))
-        brake = max(cmd.brake_decel, driver.brake_decel(action))
-        torque = cmd.drive_torque + driver.drive_torque(action)
+            self._cmd, self._diag = self.controller.step(inp)
+            self.commands[k] = (self._cmd, self._diag)
+            plan = self._diag.plan
+            if plan is not None and (not self.plans or self.plans[-1][1] is not plan):
+                self.plans.append((t, plan))
+        cmd, diag = self._cmd, self._diag
+        brake = max(cmd.brake_decel, self.driver.brake_decel(action))
+        torque = cmd.drive_torque + self.driver.drive_torque(action)
         mu_f = road.mu_at(ego.x + geometry.lf * c)
         mu_r = road.mu_at(ego.x - geometry.lr * c)
-        values = (
-            t,
-            ego.x,
-            ego.y,
-            ego.yaw,
-            ego.vx,
-            ego.vy,
-            ego.yaw_rate,
-            ego.ax,
-            ego.ay,
-            ego.road_wheel_angle,
-            ego.steering_wheel_angle,
-            out.side_slip,
-            x_front,
-            mu_f,
-            cmd.steering_wheel_angle,
-            cmd.brake_decel,
-            cmd.drive_torque,
-            brake,
-            torque,
-            action.steer_torque,
-            action.brake_pedal,
-            float(MODE_CODES[diag.mode]),
-            diag.a_target,
-            _nan(diag.target_id),
-            _nan(diag.gap),
-            _nan(diag.L_w),
-            _nan(diag.L_b),
-            _nan(diag.L_s),
-            _nan(diag.ttc_inv),
-            diag.lateral_error,
-            diag.heading_error,
-            float(n_objects),
+        self.recorder.record(
+            {
+                "t": t,
+                "x": ego.x,
+                "y": ego.y,
+                "yaw": ego.yaw,
+                "vx": ego.vx,
+                "vy": ego.vy,
+                "yaw_rate": ego.yaw_rate,
+                "ax": ego.ax,
+                "ay": ego.ay,
+                "road_wheel_angle": ego.road_wheel_angle,
+                "steering_wheel_angle": ego.steering_wheel_angle,
+                "side_slip": out.side_slip,
+                "x_front": x_front,
+                "mu": mu_f,
+                "cmd_steering_wheel_angle": cmd.steering_wheel_angle,
+                "cmd_brake_decel": cmd.brake_decel,
+                "cmd_drive_torque": cmd.drive_torque,
+                "brake_decel": brake,
+                "drive_torque": torque,
+                "driver_steer_torque": action.steer_torque,
+                "driver_brake_pedal": action.brake_pedal,
+                "mode": float(MODE_CODES[diag.mode]),
+                "a_target": diag.a_target,
+                "target_id": _nan(diag.target_id),
+                "gap": _nan(diag.gap),
+                "L_w": _nan(diag.L_w),
+                "L_b": _nan(diag.L_b),
+                "L_s": _nan(diag.L_s),
+                "ttc_inv": _nan(diag.ttc_inv),
+                "lateral_error": diag.lateral_error,
+                "heading_error": diag.heading_error,
+                "n_objects": float(self._n_objects),
+            },
+            out,
+            self.actors,
+            gaps,
+            self._detected,
         )
-        row = list(values)
-        for attr, per_wheel in extra_fields:
+        if done:
+            self.done = True
+            return
+        e0 = self._footprint
+        out = self._out = self.plant.step(
+            self._make_inputs(
+                steering_wheel_angle=cmd.steering_wheel_angle,
+                brake_decel=brake,
+                drive_torque=torque,
+                mu=(mu_f, mu_f, mu_r, mu_r),
+            ),
+            h,
+        )
+        self.k = k = k + 1
+        ego = self._ego = ego_state(out, k * h)
+        before = [a.state for a in self.actors]
+        for a in self.actors:
+            a.advance(h)
+        self._footprint = _footprint_sample(k * h, ego, geometry)
+        self.monitor.check(e0, self._footprint, before)
+
+
+class Recorder:
+    """The samples of one run, recorded by channel name: the ego's channels (`EGO_CHANNELS`),
+    the plant's further outputs and eight channels per actor, in that order."""
+
+    def __init__(self, scenario: Scenario, outputs: Any) -> None:
+        extra = plant_channels(outputs)
+        self.channels = (
+            EGO_CHANNELS
+            + tuple(c for _, _, c in extra)
+            + tuple(c for a in scenario.actors for c in actor_channels(a.name))
+        )
+        self._ego_names = tuple(c.name for c in EGO_CHANNELS)
+        # each plant output once; a per-wheel one fills its four channels in wheel order
+        self._extra = list(dict.fromkeys((attr, wheel is not None) for attr, wheel, _ in extra))
+        self.rows: list[tuple[float, ...]] = []
+
+    def record(
+        self,
+        ego: dict[str, float],
+        out: Any,
+        actors: list[Actor],
+        gaps: list[float],
+        detected: set[int],
+    ) -> None:
+        """One sample: `ego` holds every EGO_CHANNELS value by name."""
+        if len(ego) != len(self._ego_names):
+            missing = set(self._ego_names) ^ set(ego)
+            raise ValueError(f"ego sample does not match EGO_CHANNELS: {sorted(missing)}")
+        row = [ego[n] for n in self._ego_names]
+        for attr, per_wheel in self._extra:
             v = getattr(out, attr)
             if per_wheel:
                 row += (v[0], v[1], v[2], v[3])
@@ -320,29 +495,12 @@ def simulate(
         for i, (a, gap) in enumerate(zip(actors, gaps, strict=True)):
             st = a.state
             row += (st.x, st.y, st.heading, st.speed, st.vy, gap, a.revealed, i + 1 in detected)
-        table.append(row)
-        if done:
-            break
-        e0 = footprint
-        out = plant.step(
-            make_inputs(
-                steering_wheel_angle=cmd.steering_wheel_angle,
-                brake_decel=brake,
-                drive_torque=torque,
-                mu=(mu_f, mu_f, mu_r, mu_r),
-            ),
-            h,
-        )
-        k += 1
-        ego = ego_state(out, k * h)
-        before = [a.state for a in actors]
-        for a in actors:
-            a.advance(h)
-        footprint = _footprint_sample(k * h, ego, geometry)
-        monitor.check(e0, footprint, before)
-    columns = np.asarray(table, dtype=np.float64).reshape(len(table), len(channels)).T
-    data = {c.name: columns[j].copy() for j, c in enumerate(channels)}
-    return Recording(channels, data, tuple(plans), monitor.contact, monitor.min_distance)
+        self.rows.append(tuple(row))
+
+    def columns(self) -> dict[str, np.ndarray]:
+        n = len(self.channels)
+        columns = np.asarray(self.rows, dtype=np.float64).reshape(len(self.rows), n).T
+        return {c.name: columns[j].copy() for j, c in enumerate(self.channels)}
 
 
 def _footprint_sample(t: float, ego: EgoState, g: EgoGeometry) -> EgoSample:
