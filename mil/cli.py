@@ -16,6 +16,7 @@ from mil.errors import UserError
 # Each module defines register(subparsers) which adds its parser(s) with set_defaults(func=...).
 COMMANDS: tuple[str, ...] = (
     "mil.cmd_run",
+    "mil.cmd_whatif",
     "mil.cmd_campaign",
     "mil.cmd_fmu",
     "mil.cmd_identify",

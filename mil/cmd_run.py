@@ -36,7 +36,13 @@ def _run(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario, parse_set(args.set))
     out = make_out_dir(Path(args.out) if args.out else Path("results") / scenario.name)
-    result = run_scenario(scenario, profile=args.profile, out_dir=out, plots=not args.no_plots)
+    result = run_scenario(
+        scenario,
+        profile=args.profile,
+        out_dir=out,
+        plots=not args.no_plots,
+        reference=not args.no_reference,
+    )
     if args.json:
         print(json.dumps(result.kpis))
     else:
@@ -88,6 +94,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--profile", default="paper", metavar="NAME", help="controller profile (default paper)"
     )
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument(
+        "--no-reference",
+        action="store_true",
+        help="skip ref_brake (full braking forked from the trigger)",
+    )
     p.set_defaults(func=_run)
 
     p = subparsers.add_parser("scenarios", help="list the built-in scenarios")

@@ -242,6 +242,11 @@ class Fork:
     def t(self) -> float:
         return self.k * self.config.step
 
+    @property
+    def contact(self) -> Contact | None:
+        """The first contact before t_k, if any."""
+        return self.world[3].contact
+
 
 class Loop:
     """The co-simulation master as a stepper: `run` steps it to the end; `fork` captures the
@@ -321,6 +326,11 @@ class Loop:
         loop._detected, loop._n_objects = set(fork.detected), fork.n_objects
         return loop
 
+    @property
+    def ego(self) -> EgoState:
+        """The ego state at t_k as the plant outputs it."""
+        return self._ego
+
     def fork(self) -> Fork:
         """The bench state now, between two steps (see `Fork`)."""
         return Fork(
@@ -329,7 +339,9 @@ class Loop:
             config=self.config,
             k=self.k,
             plant_state=self.plant.get_state(),
-            world=copy.deepcopy((self.actors, self.sensor, self.driver, self.monitor)),
+            world=copy.deepcopy(
+                (self.actors, self.sensor, self.driver, self.monitor), self._memo()
+            ),
             out=self._out,
             footprint=self._footprint,
             cmd=self._cmd,
@@ -339,6 +351,13 @@ class Loop:
             rows=tuple(self.recorder.rows),
             plans=tuple(self.plans),
         )
+
+    def _memo(self) -> dict[int, Any]:
+        """The immutable specs a fork shares with the loop instead of copying them."""
+        shared: list[Any] = [*self.scenario.actors, self.scenario.sensor, self.scenario.driver]
+        shared += [self.monitor.actors, self.driver.spec]
+        shared += [a.spec for a in self.actors]
+        return {id(x): x for x in shared}
 
     def run(self, until_k: int | None = None) -> Recording:
         """Step to the end of the scenario (or first contact), or until step `until_k`."""

@@ -13,8 +13,10 @@ import numpy as np
 from controller.types import Plan
 from mil.errors import UserError
 from mil.kpis import compute_kpis
-from mil.loop import Channel, ControllerLike, EgoGeometry, LoopConfig, Recording, simulate
+from mil.loop import Channel, ControllerLike, EgoGeometry, Loop, LoopConfig, Recording
 from mil.scenario import Scenario
+from mil.whatif.judge import judge_against_forks
+from mil.whatif.timeline import run_recorded
 
 
 @dataclass(frozen=True)
@@ -72,12 +74,16 @@ def run_scenario(
     plots: bool = True,
     controller: ControllerLike | None = None,
     loop: LoopConfig | None = None,
+    reference: bool = True,
+    criticality: tuple[str, ...] = (),
 ) -> RunResult:
     """Run `scenario` in closed loop on the plant FMU with the controller of `profile`.
 
     `plant` lets a caller (a campaign worker) reuse one Plant instance: it is reset to the
-    scenario's start here. With `out_dir` the run's files (and with `plots`, its figures) are
-    written there (see `mil.results`).
+    scenario's start here. With `reference` the KPIs carry `ref_brake` (full braking forked
+    from the trigger, see `mil.whatif.reference`); `criticality` may ask for `ttb` and `tts`.
+    With `out_dir` the run's files (and with `plots`, its figures) are written there (see
+    `mil.results`).
     """
     from models.plant import Plant, PlantInputs
 
@@ -91,9 +97,15 @@ def run_scenario(
     plant.reset(x0=-geometry.cg_to_front, y0=scenario.ego.y, yaw0=0.0, v0=scenario.ego.speed)
     ctrl = controller if controller is not None else make_controller(profile)
     start, cpu_start = time.perf_counter(), time.process_time()
-    rec = simulate(scenario, plant, PlantInputs, ctrl, geometry, loop or LoopConfig())
+    bench = Loop(scenario, plant, PlantInputs, ctrl, geometry, loop or LoopConfig())
+    if reference or criticality:
+        rec, timeline = run_recorded(bench)
+    else:
+        rec, timeline = bench.run(), None
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     kpis = compute_kpis(scenario, rec, wall)
+    if timeline is not None:
+        kpis.update(judge_against_forks(kpis, rec, timeline, plant, reference, criticality))
     files: list[Path] = []
     if out_dir is not None:
         files = save_run(out_dir, scenario, kpis, rec, geometry, plots)

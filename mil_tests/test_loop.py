@@ -148,7 +148,7 @@ def test_driver_override_reaches_controller_and_plant() -> None:
     before, after = ctrl.inputs[99].driver, ctrl.inputs[100].driver
     assert (before.steer_torque, before.brake_pedal) == (0.0, 0.0)
     assert (after.steer_torque, after.brake_pedal) == (4.0, 0.5)
-    assert plant.log[99][1].brake_decel == 0.0 and plant.log[100][1].brake_decel == 5.0
+    assert plant.log[99][1].brake_decel == 0.0 and plant.log[100][1].brake_decel == 0.5 * 15.0
 
 
 @pytest.mark.req("MIL-001")

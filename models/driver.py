@@ -2,7 +2,8 @@
 
 The controller reads these inputs to detect the override and hand back control. The plant has no
 steering-torque input, so the torque only signals the override; a brake pedal also brakes the
-vehicle (pedal fraction times `full_pedal_decel`), and the accelerator pedal adds drive torque
+vehicle (pedal fraction times `full_pedal_decel`, by default the brake system's full demand, so
+that a fully pressed pedal brakes at what the ABS allows), and the accelerator pedal adds drive torque
 (fraction times `full_pedal_torque`).
 """
 
@@ -11,6 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from models.actors import Trigger
+
+
+FULL_PEDAL_DECEL = 15.0  # m/s^2: the brake system's full demand (the plant's declared maximum)
 
 
 @dataclass(frozen=True)
@@ -24,7 +28,7 @@ class DriverAction:
 class DriverSpec:
     when: Trigger
     action: DriverAction
-    full_pedal_decel: float = 10.0  # m/s^2 at a fully pressed brake pedal
+    full_pedal_decel: float = FULL_PEDAL_DECEL  # m/s^2 at a fully pressed brake pedal
     full_pedal_torque: float = 3000.0  # N m at the driven axle at full accelerator
 
 

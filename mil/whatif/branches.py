@@ -1,0 +1,200 @@
+"""Reference branches played from a fork, each with the controller off and a fixed command law.
+
+`none` (no action), `brake` (full brake pedal through the plant's brake system and ABS, the
+steering wheel held), `steer_left`/`steer_right` (the plant's best open-loop escape to that side,
+found by a small deterministic search over `SteerLaw`s), `brake_steer_left`/`brake_steer_right`
+(the same with full braking: the tires share their friction between the two), and `controller`
+(the controller's own recorded commands from the fork: the original run itself).
+
+A steering candidate counts only while the ego's footprint stays between the road edges and its
+lateral acceleration within 5 % of mu*g (mu under the front axle); among those the search keeps
+the one with the largest clearance to every object, or, when every one collides, the lowest
+impact speed. The straight-ahead law (no pulse, heading held) is always a candidate.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from controller.safety_distance import G
+from mil.loop import ControllerLike, Fork, Loop, Recording
+from mil.whatif.laws import HoldLaw, SteerLaw, full_brake_driver
+from mil.whatif.timeline import Replay
+
+STEER_BRANCHES = ("steer_left", "steer_right", "brake_steer_left", "brake_steer_right")
+BRANCH_NAMES = ("none", "brake", *STEER_BRANCHES, "controller")
+AY_FRACTIONS = (1.6, 1.3, 1.0, 0.75, 0.5)  # of mu*g: the pulse's kinematic (no understeer) ay
+PULSES = (0.3, 0.45, 0.6, 0.8, 1.0, 1.3)  # s, duration of each of the two steering pulses
+FRICTION_TOLERANCE = 1.05  # a candidate's |ay| may exceed mu*g by 5 % (tire peak, load transfer)
+MAX_WHEEL = 9.0  # rad of steering wheel off its angle at the fork (about 1.4 turns)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What one branch gave; `max_abs_ay` and `max_decel` are over the branch (from the fork)."""
+
+    name: str
+    collision: bool
+    impact_speed: float
+    min_distance: float | None
+    max_abs_ay: float
+    max_decel: float
+    on_road: bool
+    within_friction: bool
+    law: str
+    recording: Recording = field(repr=False, compare=False)
+
+    def as_json(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "collision": self.collision,
+            "impact_speed": self.impact_speed,
+            "min_distance": self.min_distance,
+            "max_abs_ay": self.max_abs_ay,
+            "max_decel": self.max_decel,
+            "on_road": self.on_road,
+            "within_friction": self.within_friction,
+            "law": self.law,
+        }
+
+    def rank(self) -> tuple[int, float]:
+        """Larger is better: avoiding first, then clearance; colliding, a lower impact speed."""
+        if self.collision:
+            return (0, -self.impact_speed)
+        return (1, self.min_distance if self.min_distance is not None else math.inf)
+
+
+def best(outcomes: list[Outcome]) -> Outcome:
+    return max(outcomes, key=Outcome.rank)
+
+
+class Brancher:
+    """Plays branches from forks of one scenario on one plant instance (set to each fork's
+    state in turn). `vehicle` is the plant's applied parameter set (steering ratio, axles)."""
+
+    def __init__(
+        self, plant: Any, make_inputs: Callable[..., Any], vehicle: Mapping[str, float]
+    ) -> None:
+        self.plant, self.make_inputs = plant, make_inputs
+        self.steering_ratio = float(vehicle["steering_ratio"])
+        self.wheelbase = float(vehicle["lf"]) + float(vehicle["lr"])
+
+    def play(
+        self,
+        fork: Fork,
+        name: str,
+        law: ControllerLike,
+        *,
+        brake: bool = False,
+        sense: bool = False,
+        law_text: str = "",
+        abort_invalid: bool = False,
+    ) -> Outcome:
+        """One branch to the scenario's end (or first contact). With `abort_invalid` it stops
+        as soon as the ego leaves the road or exceeds the friction tolerance."""
+        driver = full_brake_driver(fork.t) if brake else None
+        loop = Loop.resume(fork, self.plant, self.make_inputs, law, sense=sense, driver=driver)
+        road, g = fork.scenario.road, fork.geometry
+        off = g.cg_to_front - 0.5 * g.length
+        on_road = friction = True
+        while not loop.done and on_road and friction:
+            loop.step()
+            if abort_invalid:
+                ego = loop.ego
+                c, s = math.cos(ego.yaw), math.sin(ego.yaw)
+                yc = ego.y + off * s
+                ext = 0.5 * g.length * abs(s) + 0.5 * g.width * abs(c)
+                on_road = road.y_right <= yc - ext and yc + ext <= road.y_left
+                friction = abs(ego.ay) <= FRICTION_TOLERANCE * road.mu_at(ego.x + g.lf * c) * G
+        return _outcome(name, fork, loop.recording(), law_text, on_road, friction)
+
+    def reference(
+        self, fork: Fork, name: str, commands: Mapping[int, Any] | None = None
+    ) -> Outcome:
+        """The named reference branch from `fork` (`controller` replays `commands`)."""
+        if name == "none":
+            torque = fork.cmd.drive_torque
+            return self.play(fork, name, HoldLaw(name, torque), law_text=f"torque {torque:.0f} N m")
+        if name == "brake":
+            return self.play(fork, name, HoldLaw(name, 0.0), brake=True, law_text="full pedal")
+        if name == "controller":
+            if commands is None:
+                raise ValueError("the controller branch needs the run's recorded commands")
+            replay = Replay(commands, fork.config.step)
+            return self.play(fork, name, replay, sense=True, law_text="recorded commands")
+        if name in STEER_BRANCHES:
+            return self.escape(fork, name)
+        raise ValueError(f"unknown branch {name!r}; branches: {', '.join(BRANCH_NAMES)}")
+
+    def escape(self, fork: Fork, name: str, first_avoiding: bool = False) -> Outcome:
+        """The best steering candidate of `name`; with `first_avoiding`, the first valid one
+        that avoids every collision (enough to know that steering still avoids)."""
+        side = 1.0 if name.endswith("left") else -1.0
+        brake = name.startswith("brake_")
+        outcomes = []
+        for law in self.candidates(fork, name, side):
+            o = self.play(fork, name, law, brake=brake, law_text=_law_text(law), abort_invalid=True)
+            if not (o.on_road and o.within_friction):
+                continue
+            if first_avoiding and not o.collision:
+                return o
+            outcomes.append(o)
+        if not outcomes:  # even straight ahead leaves the road or the friction: keep it anyway
+            law = self.candidates(fork, name, side)[0]
+            return self.play(fork, name, law, brake=brake, law_text=_law_text(law))
+        return best(outcomes)
+
+    def candidates(self, fork: Fork, name: str, side: float) -> list[SteerLaw]:
+        """Straight ahead first, then pulses of each nominal lateral acceleration and length."""
+        out = fork.out
+        v = max(math.hypot(out.vx, out.vy), 1.0)
+        mu = fork.scenario.road.mu_at(out.x + fork.geometry.lf * math.cos(out.yaw))
+        common = dict(
+            name=name,
+            t0=fork.t,
+            wheel0=out.steering_wheel_angle,
+            steering_ratio=self.steering_ratio,
+            wheelbase=self.wheelbase,
+        )
+        laws = [SteerLaw(amplitude=0.0, pulse=0.0, **common)]
+        for f in AY_FRACTIONS:
+            wheel = min(self.steering_ratio * self.wheelbase * f * mu * G / v**2, MAX_WHEEL)
+            laws += [SteerLaw(amplitude=side * wheel, pulse=p, **common) for p in PULSES]
+        return laws
+
+
+def _law_text(law: SteerLaw) -> str:
+    return f"wheel {law.amplitude:+.3f} rad for 2 x {law.pulse:.2f} s, then heading hold"
+
+
+def _outcome(
+    name: str, fork: Fork, rec: Recording, law: str, on_road: bool, friction: bool
+) -> Outcome:
+    """The branch's figures; `on_road` and `friction` False when it was stopped for that."""
+    d, k = rec.data, fork.k
+    g, road = fork.geometry, fork.scenario.road
+    yaw = d["yaw"][k:]
+    c, s = np.cos(yaw), np.sin(yaw)
+    yc = d["y"][k:] + (g.cg_to_front - 0.5 * g.length) * s
+    ext = 0.5 * g.length * np.abs(s) + 0.5 * g.width * np.abs(c)
+    on_road &= bool(np.all(yc + ext <= road.y_left) and np.all(yc - ext >= road.y_right))
+    contact = rec.contact
+    ax, ay = d["ax"][k:], d["ay"][k:]
+    friction &= bool(np.all(np.abs(ay) <= FRICTION_TOLERANCE * d["mu"][k:] * G))
+    return Outcome(
+        name=name,
+        collision=contact is not None,
+        impact_speed=contact.impact_speed if contact is not None else 0.0,
+        min_distance=float(rec.min_distance) if math.isfinite(rec.min_distance) else None,
+        max_abs_ay=float(np.max(np.abs(ay))) if ay.size else 0.0,
+        max_decel=max(0.0, float(-np.min(ax))) if ax.size else 0.0,
+        on_road=on_road,
+        within_friction=friction,
+        law=law,
+        recording=rec,
+    )
