@@ -23,8 +23,8 @@ from controller.types import Mode
 from mil.loop import MODE_CODES, Recording
 from mil.scenario import Scenario
 
-# Every key `compute_kpis` returns: what a campaign without its own runner can keep or judge.
-KPI_NAMES: tuple[str, ...] = (
+# Every key `compute_kpis` returns.
+LOOP_KPI_NAMES: tuple[str, ...] = (
     "collision",
     "impact_speed",
     "min_distance",
@@ -47,6 +47,10 @@ KPI_NAMES: tuple[str, ...] = (
     "thresholds_peak",
     "warning_lead_time",
 )
+# The fork-based KPIs of `mil.whatif.judge` (ttb, tts and ttb_margin only when asked for).
+FORK_KPI_NAMES: tuple[str, ...] = ("ref_brake", "ttb", "tts", "ttb_margin")
+# What a campaign without its own runner can keep or judge.
+KPI_NAMES = LOOP_KPI_NAMES + FORK_KPI_NAMES
 
 MANEUVER_OF_MODE: dict[Mode, str] = {
     Mode.NORMAL: "none",

@@ -11,7 +11,7 @@ from bench_fakes import GEOMETRY, BrakeWhenClose, FakeInputs, FakePlant
 
 from mil.cli import main
 from mil.errors import UserError
-from mil.kpis import KPI_NAMES, compute_kpis
+from mil.kpis import LOOP_KPI_NAMES, compute_kpis
 from mil.loop import simulate
 from mil.reproduce import reproduce
 from mil.results import make_out_dir, read_csv, read_mf4
@@ -120,4 +120,4 @@ def test_reproduce_out_onto_a_file_fails_before_any_run(tmp_path: Path) -> None:
 @pytest.mark.req("CMP-002")
 def test_campaign_kpi_names_are_the_kpis_a_run_gives(tmp_path: Path) -> None:
     kpis, _ = _run(tmp_path / "run")
-    assert sorted(KPI_NAMES) == sorted(kpis)
+    assert sorted(LOOP_KPI_NAMES) == sorted(kpis)

@@ -142,6 +142,10 @@ class Actor:
         self.revealed = spec.visible is None
         self.fired: list[tuple[float, int]] = []  # (time, event index)
 
+    @property
+    def has_pending_events(self) -> bool:
+        return bool(self._pending)
+
     def near_face_x(self) -> float:
         """x of the footprint's face nearest to an ego coming from -x."""
         s = self.state

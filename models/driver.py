@@ -3,8 +3,8 @@
 The controller reads these inputs to detect the override and hand back control. The plant has no
 steering-torque input, so the torque only signals the override; a brake pedal also brakes the
 vehicle (pedal fraction times `full_pedal_decel`, by default the brake system's full demand, so
-that a fully pressed pedal brakes at what the ABS allows), and the accelerator pedal adds drive torque
-(fraction times `full_pedal_torque`).
+that a fully pressed pedal brakes at what the ABS allows), and the accelerator pedal adds drive
+torque (fraction times `full_pedal_torque`).
 """
 
 from __future__ import annotations
@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from models.actors import Trigger
-
 
 FULL_PEDAL_DECEL = 15.0  # m/s^2: the brake system's full demand (the plant's declared maximum)
 

@@ -18,6 +18,7 @@ class Case:
     scenario: str  # a built-in scenario name or an absolute file path
     params: tuple[tuple[str, Any], ...]
     profile: str
+    whatif: tuple[str, ...] = ()  # fork-based measures asked per run: ttb, tts
 
     @property
     def overrides(self) -> dict[str, Any]:

@@ -119,5 +119,5 @@ class ScenarioJob:
 
         scenario = load_scenario(case.scenario, overrides=case.overrides)
         plant = _plant(self._fmu(), scenario.ego.vehicle)
-        result = run_scenario(scenario, plant=plant, profile=case.profile)
+        result = run_scenario(scenario, plant=plant, profile=case.profile, criticality=case.whatif)
         return dict(result.kpis)

@@ -2,7 +2,8 @@
 
 Summary; outcome maps over two parameters (one panel per friction value) with the physical
 limits of `mil.campaign.limits` drawn over them when the axes are ego speed and a gap; the KPI
-distributions; the envelope table of an envelope campaign; and the failing runs with their
+distributions; the envelope table of an envelope campaign; per sweep, the runs worse than full
+braking from their trigger (`mil.whatif.reference`); and the failing runs with their
 parameters and the command that re-runs one with plots. What each map shows is also embedded as
 JSON (`<script id="outcome-maps">`) so that a reader, or a test, can check it against the data.
 """
@@ -25,6 +26,7 @@ from mil.campaign.outcome import is_number
 from mil.campaign.spec import Campaign
 from mil.campaign.store import RunRow, Store
 from mil.errors import UserError
+from mil.whatif.reference import worse_than_braking
 
 FRICTION = "road.friction"
 COLORS = {"pass": "#2a9d52", "fail": "#d1342f", "error": "#8a8a8a"}
@@ -228,6 +230,7 @@ def _summary(campaign: Campaign, rows: list[RunRow], db: Path) -> str:
         ("profile", campaign.profile),
         ("runs", f"{len(rows)}" + ("" if total is None else f" of {total}")),
         ("pass / fail / error", f"{counts['pass']} / {counts['fail']} / {counts['error']}"),
+        ("worse than braking", sum(worse_than_braking(r.kpis or {}) for r in rows)),
         ("run time (sum)", f"{sum(r.wall_time for r in rows):.1f} s"),
         ("FMU", ", ".join(sorted({str(r.fmu_hash)[:16] for r in rows}))),
         ("code version", ", ".join(sorted({r.code_version for r in rows}))),
@@ -253,6 +256,46 @@ def _failures(rows: list[RunRow], db: Path) -> str:
         )
     head = "<tr><th>run</th><th>sweep</th><th>verdict</th><th>parameters</th><th>why</th>"
     return f"<table class='runs'>{head}<th>re-run with plots</th></tr>{''.join(lines)}</table>"
+
+
+def _against_braking(rows: list[RunRow], db: Path) -> str:
+    """Per sweep: runs with a braking reference, runs worse than braking, and those runs."""
+    per: dict[str, list[int]] = {}
+    worse: list[RunRow] = []
+    for r in rows:
+        kpis = r.kpis or {}
+        counts = per.setdefault(r.sweep, [0, 0, 0])
+        counts[0] += 1
+        if kpis.get("ref_brake") is not None:
+            counts[1] += 1
+        if worse_than_braking(kpis):
+            counts[2] += 1
+            worse.append(r)
+    if not any(c[1] for c in per.values()):
+        return "<p>No run carries a braking reference (ref_brake).</p>"
+    head = "<tr><th>sweep</th><th>runs</th><th>with ref_brake</th><th>worse than braking</th></tr>"
+    body = "".join(
+        f"<tr class='{'fail' if c[2] else 'pass'}'><td>{_esc(n)}</td><td>{c[0]}</td>"
+        f"<td>{c[1]}</td><td class='worse'>{c[2]}</td></tr>"
+        for n, c in per.items()
+    )
+    lines = []
+    for r in worse:
+        k, ref = r.kpis or {}, (r.kpis or {})["ref_brake"]
+        ref_text = f"hits at {ref['impact_speed']:.2f} m/s" if ref["collision"] else "avoids"
+        lines.append(
+            f"<tr class='fail'><td>{r.run_id}</td><td>{_esc(r.sweep)}</td>"
+            f"<td>{k['impact_speed']:.2f} m/s</td><td>{_esc(ref_text)} "
+            f"(from t = {ref['at']:.2f} s, {_esc(ref['basis'])})</td>"
+            f"<td><code>{_esc(f'mil campaign rerun {db} {r.run_id}')}</code></td></tr>"
+        )
+    runs = ""
+    if lines:
+        runs = (
+            "<table class='runs'><tr><th>run</th><th>sweep</th><th>impact</th>"
+            f"<th>full braking instead</th><th>re-run with plots</th></tr>{''.join(lines)}</table>"
+        )
+    return f"<table class='runs against-braking'>{head}{body}</table>{runs}"
 
 
 def _envelope_table(campaign: Campaign, rows: list[RunRow]) -> str:
@@ -303,6 +346,7 @@ def render(store: Store, x: str | None = None, y: str | None = None) -> str:
         f"<h1>Campaign {_esc(campaign.name)}</h1>{_summary(campaign, rows, store.path)}"
         f"<h2>Outcome maps</h2>{note}<div class='maps'>{maps}</div>"
         f"{env}<h2>KPI distributions</h2><div class='dists'>{dists}</div>"
+        f"<h2>Against full braking</h2>{_against_braking(rows, store.path)}"
         f"<h2>Failing runs</h2>{_failures(rows, store.path)}"
         f"<script type='application/json' id='outcome-maps'>{data}</script></body></html>"
     )

@@ -13,6 +13,7 @@ file is a `UserError` that names the file, the key and the reason.
     runner = "module:function"       # optional: a user run function instead of the scenario loop
     time_limit = 300.0               # s per run; a run past it is killed and recorded as an error
     kpis = ["collision", "final_gap"]        # optional: KPIs to keep (default: all)
+    whatif = ["ttb", "tts"]          # optional: fork-based measures per run (adds ttb_margin)
     criteria = { collision = false, final_gap = { min = 2.0 }, maneuver = { in = ["brake"] } }
     [limits]                         # optional: delays and clearance of the physical limits
     brake_dead_time = 0.35
@@ -130,6 +131,7 @@ class Campaign:
     limits: Limits
     report_x: str | None
     report_y: str | None
+    whatif: tuple[str, ...] = ()
     campaign_id: str = field(default="")
 
     def cases(self) -> list[Case]:
@@ -137,7 +139,9 @@ class Campaign:
         cases: list[Case] = []
         for sweep in self.sweeps:
             for params in sweep.runs:
-                cases.append(Case(len(cases), sweep.label, sweep.scenario, params, self.profile))
+                cases.append(
+                    Case(len(cases), sweep.label, sweep.scenario, params, self.profile, self.whatif)
+                )
         return cases
 
     def criteria_of(self, label: str) -> tuple[Criterion, ...]:
@@ -171,6 +175,7 @@ class Campaign:
             **{
                 **data,
                 "kpis": None if data["kpis"] is None else tuple(data["kpis"]),
+                "whatif": tuple(data.get("whatif", ())),
                 "criteria": tuple(_criterion_from_dict(c) for c in data["criteria"]),
                 "sweeps": sweeps,
                 "envelope": envelope,
@@ -496,11 +501,26 @@ def parse_campaign(data: Mapping[str, Any], path: Path) -> Campaign:
         limits=_limits(top.get("limits", dict, {}), f"{path}: limits"),
         report_x=report_x,
         report_y=report_y,
+        whatif=_whatif(top.get("whatif", list, []), path, runner),
     )
     top.done()
     if sweeps and not any(s.runs for s in sweeps):
         raise UserError(f"{path}: the campaign has no runs")
     return _with_id(campaign)
+
+
+def _whatif(names: list[Any], path: Path, runner: str | None) -> tuple[str, ...]:
+    """The fork-based measures each run adds to its KPIs (`mil.whatif`): ttb and/or tts."""
+    from mil.whatif.judge import CRITICALITY_KPIS
+
+    bad = [n for n in names if n not in CRITICALITY_KPIS]
+    if bad:
+        raise UserError(
+            f"{path}: whatif: unknown measure(s) {bad!r}; known: {', '.join(CRITICALITY_KPIS)}"
+        )
+    if names and runner is not None:
+        raise UserError(f"{path}: whatif: only for runs of the scenario loop, not a runner")
+    return tuple(dict.fromkeys(names))
 
 
 def _with_id(campaign: Campaign) -> Campaign:
@@ -520,5 +540,7 @@ def _with_id(campaign: Campaign) -> Campaign:
         "report_y",
     ):
         data.pop(key)
+    if not data["whatif"]:  # campaigns without it keep the IDs they had before it existed
+        data.pop("whatif")
     digest = hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:12]
     return Campaign(**{**campaign.__dict__, "campaign_id": f"{campaign.name}-{digest}"})

@@ -28,8 +28,8 @@ from mil.whatif.timeline import Replay
 
 STEER_BRANCHES = ("steer_left", "steer_right", "brake_steer_left", "brake_steer_right")
 BRANCH_NAMES = ("none", "brake", *STEER_BRANCHES, "controller")
-AY_FRACTIONS = (1.6, 1.3, 1.0, 0.75, 0.5)  # of mu*g: the pulse's kinematic (no understeer) ay
-PULSES = (0.3, 0.45, 0.6, 0.8, 1.0, 1.3)  # s, duration of each of the two steering pulses
+AY_FRACTIONS = (1.6, 1.2, 0.8)  # of mu*g: the pulse's kinematic (no understeer) ay
+PULSES = (0.4, 0.6, 0.9, 1.3)  # s, duration of each of the two steering pulses
 FRICTION_TOLERANCE = 1.05  # a candidate's |ay| may exceed mu*g by 5 % (tire peak, load transfer)
 MAX_WHEEL = 9.0  # rad of steering wheel off its angle at the fork (about 1.4 turns)
 
@@ -94,9 +94,12 @@ class Brancher:
         sense: bool = False,
         law_text: str = "",
         abort_invalid: bool = False,
+        settle: bool = False,
     ) -> Outcome:
         """One branch to the scenario's end (or first contact). With `abort_invalid` it stops
-        as soon as the ego leaves the road or exceeds the friction tolerance."""
+        as soon as the ego leaves the road or exceeds the friction tolerance; with `settle`, as
+        soon as nothing can come closer any more (see `settled`): collision and clearance are
+        then final, the rest of the recording is not played."""
         driver = full_brake_driver(fork.t) if brake else None
         loop = Loop.resume(fork, self.plant, self.make_inputs, law, sense=sense, driver=driver)
         road, g = fork.scenario.road, fork.geometry
@@ -104,6 +107,8 @@ class Brancher:
         on_road = friction = True
         while not loop.done and on_road and friction:
             loop.step()
+            if settle and settled(loop):
+                break
             if abort_invalid:
                 ego = loop.ego
                 c, s = math.cos(ego.yaw), math.sin(ego.yaw)
@@ -166,6 +171,26 @@ class Brancher:
             wheel = min(self.steering_ratio * self.wheelbase * f * mu * G / v**2, MAX_WHEEL)
             laws += [SteerLaw(amplitude=side * wheel, pulse=p, **common) for p in PULSES]
         return laws
+
+
+def settled(loop: Loop) -> bool:
+    """No actor can come closer to the ego: every one is without pending events and either all
+    are at rest with the ego at rest, or each is behind the ego's rear, not faster along the road
+    and not accelerating."""
+    if any(a.has_pending_events for a in loop.actors):
+        return False
+    ego, g = loop.ego, loop.geometry
+    speed = math.hypot(ego.vx, ego.vy)
+    if speed < 1e-3 and all(a.state.speed == 0.0 for a in loop.actors):
+        return True
+    rear = ego.x + (g.cg_to_front - g.length) * math.cos(ego.yaw) - 0.5 * g.width
+    v_ego = ego.vx * math.cos(ego.yaw) - ego.vy * math.sin(ego.yaw)
+    for a in loop.actors:
+        st = a.state
+        ahead = st.x + 0.5 * math.hypot(a.spec.length, a.spec.width)
+        if ahead >= rear or st.vx > v_ego or st.accel > 0.0:
+            return False
+    return True
 
 
 def _law_text(law: SteerLaw) -> str:

@@ -67,7 +67,9 @@ def criticality(
         return world.fork_at(k, brancher.plant, brancher.make_inputs)
 
     def brake_avoids(k: int) -> bool:
-        return not brancher.reference(fork(k), "brake").collision
+        f = fork(k)
+        law = HoldLaw("brake", 0.0)
+        return not brancher.play(f, "brake", law, brake=True, settle=True).collision
 
     def steer_avoids(k: int) -> bool:
         f = fork(k)
