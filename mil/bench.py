@@ -10,7 +10,15 @@ import argparse
 import importlib
 import json
 
-SECTIONS: tuple[str, ...] = ("plant", "planner", "mpc", "closed_loop", "campaign", "envelope")
+SECTIONS: tuple[str, ...] = (
+    "plant",
+    "planner",
+    "mpc",
+    "closed_loop",
+    "campaign",
+    "envelope",
+    "whatif",
+)
 
 
 def run_sections(only: list[str] | None) -> dict:

@@ -104,6 +104,8 @@ class CollisionMonitor:
         self.step = step
         self.contact: Contact | None = None
         self.min_distance = math.inf
+        # False: only contacts count (what-if probes); min_distance is then a lower bound
+        self.track_distance = True
         self._ego_r = 0.5 * math.hypot(ego_length, ego_width)
         self._r = [0.5 * math.hypot(a.length, a.width) for a in self.actors]
 
@@ -111,10 +113,13 @@ class CollisionMonitor:
         """Clearance to actor i and whether the footprints touch, at one instant."""
         spec = self.actors[i]
         lower = math.hypot(e.x - st.x, e.y - st.y) - self._ego_r - self._r[i]
-        if lower > 0.0 and lower >= self.min_distance:
+        if lower > 0.0 and (lower >= self.min_distance or not self.track_distance):
             return lower, False
         ego = corners(e.x, e.y, e.yaw, self.ego_length, self.ego_width)
         act = corners(st.x, st.y, st.heading, spec.length, spec.width)
+        if not self.track_distance:
+            gap = _box_gap(ego, act)
+            return (gap, False) if gap > 0.0 else (0.0, intersect(ego, act))
         d = distance(ego, act)
         return d, d == 0.0
 
@@ -122,6 +127,7 @@ class CollisionMonitor:
         """Check the interval from e0 to e1 with the actors' states at e0.t; the first contact."""
         h = e1.t - e0.t
         n = max(1, round(h / self.step))
+        ego_still = e0.x == e1.x and e0.y == e1.y and e0.yaw == e1.yaw
         for i, st in enumerate(states):
             d0, hit = self._sample(e0, i, st)
             self.min_distance = min(self.min_distance, d0)
@@ -130,6 +136,8 @@ class CollisionMonitor:
             reach = (math.hypot(e0.vx - st.vx, e0.vy - st.vy) + abs(st.accel) * h + 5.0) * h
             if d0 > reach + self._ego_r * abs(e1.yaw - e0.yaw) + NEAR:
                 continue
+            if ego_still and st.speed == 0.0 and st.lateral_speed == 0.0 and st.accel == 0.0:
+                continue  # every sample of the interval is the one at e0
             for k in range(1, n + 1):
                 u = k / n
                 e = _lerp(e0, e1, u)
@@ -146,6 +154,16 @@ class CollisionMonitor:
             speed = math.hypot(e.vx - st.vx, e.vy - st.vy)
             self.contact = Contact(t=e.t, actor=self.actors[i].name, impact_speed=speed)
         return self.contact
+
+
+def _box_gap(a: Sequence[Point], b: Sequence[Point]) -> float:
+    """A lower bound of the distance between two polygons: the gap between their axis-aligned
+    bounding boxes along the axis where it is larger (<= 0 when the boxes overlap)."""
+    ax, ay = [p[0] for p in a], [p[1] for p in a]
+    bx, by = [p[0] for p in b], [p[1] for p in b]
+    gx = max(min(bx) - max(ax), min(ax) - max(bx))
+    gy = max(min(by) - max(ay), min(ay) - max(by))
+    return max(gx, gy)
 
 
 def _lerp(a: EgoSample, b: EgoSample, u: float) -> EgoSample:

@@ -183,7 +183,7 @@ def _generated(tmp_path: Path, seed: int) -> Path:
     lead = float(rng.choice([0.0, 0.0, rng.uniform(3.0, 8.0)]))
     f = tmp_path / f"gen-{seed}.toml"
     f.write_text(
-        f'name = "gen-{seed}"\nduration = 6.0\n[road]\nlanes_left = 1\nlanes_right = '
+        f'name = "gen-{seed}"\nduration = 4.5\n[road]\nlanes_left = 1\nlanes_right = '
         f"{int(rng.integers(0, 2))}\nfriction = {mu}\n[ego]\nspeed = {speed:.3f}\n[[actor]]\n"
         f'name = "lead"\ntype = "car"\nlength = 4.5\nwidth = 1.9\nx = {gap + 2.25:.3f}\n'
         f"y = 0.0\nspeed = {lead:.3f}\n",

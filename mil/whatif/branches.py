@@ -95,13 +95,16 @@ class Brancher:
         law_text: str = "",
         abort_invalid: bool = False,
         settle: bool = False,
+        contact_only: bool = False,
     ) -> Outcome:
         """One branch to the scenario's end (or first contact). With `abort_invalid` it stops
         as soon as the ego leaves the road or exceeds the friction tolerance; with `settle`, as
         soon as nothing can come closer any more (see `settled`): collision and clearance are
-        then final, the rest of the recording is not played."""
+        then final, the rest of the recording is not played. With `contact_only` only the
+        collision counts: `min_distance` is then a lower bound (what a probe needs is cheaper)."""
         driver = full_brake_driver(fork.t) if brake else None
         loop = Loop.resume(fork, self.plant, self.make_inputs, law, sense=sense, driver=driver)
+        loop.monitor.track_distance = not contact_only
         road, g = fork.scenario.road, fork.geometry
         off = g.cg_to_front - 0.5 * g.length
         on_road = friction = True
@@ -141,18 +144,31 @@ class Brancher:
         that avoids every collision (enough to know that steering still avoids)."""
         side = 1.0 if name.endswith("left") else -1.0
         brake = name.startswith("brake_")
-        outcomes = []
-        for law in self.candidates(fork, name, side):
-            o = self.play(fork, name, law, brake=brake, law_text=_law_text(law), abort_invalid=True)
+        found: list[tuple[Outcome, SteerLaw]] = []
+        laws = self.candidates(fork, name, side)
+        for law in laws:
+            o = self.play(
+                fork,
+                name,
+                law,
+                brake=brake,
+                law_text=_law_text(law),
+                abort_invalid=True,
+                settle=True,
+                contact_only=first_avoiding,
+            )
             if not (o.on_road and o.within_friction):
                 continue
             if first_avoiding and not o.collision:
                 return o
-            outcomes.append(o)
-        if not outcomes:  # even straight ahead leaves the road or the friction: keep it anyway
-            law = self.candidates(fork, name, side)[0]
-            return self.play(fork, name, law, brake=brake, law_text=_law_text(law))
-        return best(outcomes)
+            found.append((o, law))
+        found.sort(key=lambda item: item[0].rank(), reverse=True)
+        for _, law in found:  # the best candidate played to the end must stay valid too
+            o = self.play(fork, name, law, brake=brake, law_text=_law_text(law))
+            if o.on_road and o.within_friction:
+                return o
+        # even straight ahead leaves the road or the friction: report it as it is
+        return self.play(fork, name, laws[0], brake=brake, law_text=_law_text(laws[0]))
 
     def candidates(self, fork: Fork, name: str, side: float) -> list[SteerLaw]:
         """Straight ahead first, then pulses of each nominal lateral acceleration and length."""

@@ -69,7 +69,9 @@ def criticality(
     def brake_avoids(k: int) -> bool:
         f = fork(k)
         law = HoldLaw("brake", 0.0)
-        return not brancher.play(f, "brake", law, brake=True, settle=True).collision
+        return not brancher.play(
+            f, "brake", law, brake=True, settle=True, contact_only=True
+        ).collision
 
     def steer_avoids(k: int) -> bool:
         f = fork(k)
