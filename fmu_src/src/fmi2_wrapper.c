@@ -35,9 +35,11 @@ typedef enum {
 #define STEPPED (ST_STEP_COMPLETE | ST_TERMINATED | ST_ERROR)
 #define STATUS_STATES (ST_STEP_COMPLETE | ST_TERMINATED)
 
-enum { CAT_WARNING = 1, CAT_ERROR = 2, CAT_EVENTS = 4, CAT_ALL = 8 };
-static const char *const CATEGORY_NAMES[] = {"logStatusWarning", "logStatusError", "logEvents",
-                                             "logAll"};
+enum { CAT_WARNING = 1, CAT_ERROR = 2, CAT_EVENTS = 4, CAT_ALL = 8, CAT_DISCARD = 16 };
+#define N_CATEGORIES 5
+#define ALL_CATEGORIES (CAT_WARNING | CAT_ERROR | CAT_EVENTS | CAT_ALL | CAT_DISCARD)
+static const char *const CATEGORY_NAMES[N_CATEGORIES] = {
+    "logStatusWarning", "logStatusError", "logEvents", "logAll", "logStatusDiscard"};
 
 typedef struct {
     VmModel model;
@@ -46,9 +48,18 @@ typedef struct {
     int stop_time_defined;
 } Snapshot;
 
+/* The importer's callbacks, copied field by field: FMI 2.0.0 headers declare the fields of
+ * fmi2CallbackFunctions const, so the struct itself cannot be assigned. */
+typedef struct {
+    fmi2CallbackLogger logger;
+    fmi2CallbackAllocateMemory allocateMemory;
+    fmi2CallbackFreeMemory freeMemory;
+    fmi2ComponentEnvironment componentEnvironment;
+} Callbacks;
+
 /* What logging needs; small, so that fmi2Instantiate can report before any instance exists. */
 typedef struct {
-    fmi2CallbackFunctions cb;
+    Callbacks cb;
     char name[128];
     int logging_on;
     unsigned categories;
@@ -90,10 +101,11 @@ static void log_message(const LogContext *lc, fmi2Status status, unsigned catego
             *c = ' '; /* the message is a printf format for some loggers */
         }
     }
-    const char *cat = category == CAT_WARNING ? "logStatusWarning"
-                      : category == CAT_EVENTS ? "logEvents"
-                      : category == CAT_ERROR ? "logStatusError"
-                                              : "logAll";
+    const char *cat = category == CAT_WARNING   ? "logStatusWarning"
+                      : category == CAT_EVENTS  ? "logEvents"
+                      : category == CAT_ERROR   ? "logStatusError"
+                      : category == CAT_DISCARD ? "logStatusDiscard"
+                                                : "logAll";
     lc->cb.logger(lc->cb.componentEnvironment, lc->name, status, cat, buf);
 }
 
@@ -147,7 +159,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
     unsigned mask = 0;
     for (size_t i = 0; i < nCategories; ++i) {
         unsigned bit = 0;
-        for (unsigned k = 0; k < 4; ++k) {
+        for (unsigned k = 0; k < N_CATEGORIES; ++k) {
             if (categories[i] != NULL && strcmp(categories[i], CATEGORY_NAMES[k]) == 0) {
                 bit = 1u << k;
             }
@@ -160,7 +172,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
         mask |= bit;
     }
     inst->log.logging_on = loggingOn ? 1 : 0;
-    inst->log.categories = nCategories == 0 ? (CAT_WARNING | CAT_ERROR | CAT_EVENTS | CAT_ALL) : mask;
+    inst->log.categories = nCategories == 0 ? ALL_CATEGORIES : mask;
     return fmi2OK;
 }
 
@@ -181,7 +193,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     const char *name = (instanceName != NULL && instanceName[0] != '\0') ? instanceName : NULL;
     LogContext scratch;
     memset(&scratch, 0, sizeof scratch);
-    scratch.cb = *functions;
+    scratch.cb.logger = functions->logger;
+    scratch.cb.allocateMemory = functions->allocateMemory;
+    scratch.cb.freeMemory = functions->freeMemory;
+    scratch.cb.componentEnvironment = functions->componentEnvironment;
     snprintf(scratch.name, sizeof scratch.name, "%s", name ? name : "(unnamed)");
     if (functions->allocateMemory == NULL || functions->freeMemory == NULL) {
         CONTEXT_ERROR(&scratch, "fmi2Instantiate: allocateMemory or freeMemory is NULL");
@@ -206,7 +221,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     scratch.logging_on = loggingOn ? 1 : 0;
-    scratch.categories = CAT_WARNING | CAT_ERROR | CAT_EVENTS | CAT_ALL;
+    scratch.categories = ALL_CATEGORIES;
     inst->log = scratch;
     reset_run(inst);
     return inst;
@@ -308,8 +323,9 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     }
     for (size_t i = 0; i < nvr; ++i) {
         const VmVariable *v = vm_find_variable(vr[i]);
-        if (v == NULL) {
-            ERROR_MSG(inst, "fmi2GetReal: unknown value reference %u", vr[i]);
+        if (v == NULL || v->type != VM_REAL) {
+            ERROR_MSG(inst, "fmi2GetReal: unknown value reference %u%s", vr[i],
+                      v == NULL ? "" : " (a Boolean variable: use fmi2GetBoolean)");
             return fmi2Error;
         }
         value[i] = *field(inst, v);
@@ -330,8 +346,9 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     /* Check everything first, so that a refused call changes nothing. */
     for (size_t i = 0; i < nvr; ++i) {
         const VmVariable *v = vm_find_variable(vr[i]);
-        if (v == NULL) {
-            ERROR_MSG(inst, "fmi2SetReal: unknown value reference %u", vr[i]);
+        if (v == NULL || v->type != VM_REAL) {
+            ERROR_MSG(inst, "fmi2SetReal: unknown value reference %u%s", vr[i],
+                      v == NULL ? "" : " (a Boolean variable: use fmi2SetBoolean)");
             return fmi2Error;
         }
         if (v->causality == VM_OUTPUT) {
@@ -362,7 +379,7 @@ static fmi2Status no_such_type(fmi2Component c, const char *function, unsigned m
         return fmi2Error;
     }
     if (nvr > 0) {
-        ERROR_MSG(inst, "%s: unknown value reference %u (the FMU has only Real variables)", function,
+        ERROR_MSG(inst, "%s: unknown value reference %u (the FMU has only Real and Boolean variables)", function,
                   vr ? vr[0] : 0u);
         return fmi2Error;
     }
@@ -377,8 +394,24 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Boolean value[]) {
-    (void)value;
-    return no_such_type(c, "fmi2GetBoolean", AFTER_INIT, nvr, vr);
+    Instance *inst = checked(c, "fmi2GetBoolean", AFTER_INIT);
+    if (inst == NULL) {
+        return fmi2Error;
+    }
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        ERROR_MSG(inst, "fmi2GetBoolean: vr or value is NULL");
+        return fmi2Error;
+    }
+    for (size_t i = 0; i < nvr; ++i) {
+        const VmVariable *v = vm_find_variable(vr[i]);
+        if (v == NULL || v->type != VM_BOOLEAN) {
+            ERROR_MSG(inst, "fmi2GetBoolean: unknown value reference %u (not a Boolean variable)",
+                      vr[i]);
+            return fmi2Error;
+        }
+        value[i] = *field(inst, v) != 0.0 ? fmi2True : fmi2False;
+    }
+    return fmi2OK;
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -395,8 +428,31 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Boolean value[]) {
-    (void)value;
-    return no_such_type(c, "fmi2SetBoolean", SETTABLE, nvr, vr);
+    Instance *inst = checked(c, "fmi2SetBoolean", SETTABLE);
+    if (inst == NULL) {
+        return fmi2Error;
+    }
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        ERROR_MSG(inst, "fmi2SetBoolean: vr or value is NULL");
+        return fmi2Error;
+    }
+    for (size_t i = 0; i < nvr; ++i) {
+        const VmVariable *v = vm_find_variable(vr[i]);
+        if (v == NULL || v->type != VM_BOOLEAN) {
+            ERROR_MSG(inst, "fmi2SetBoolean: unknown value reference %u (not a Boolean variable)",
+                      vr[i]);
+            return fmi2Error;
+        }
+        if (v->causality == VM_PARAMETER && inst->run.state == ST_STEP_COMPLETE) {
+            ERROR_MSG(inst, "fmi2SetBoolean: parameter '%s' is fixed after initialization (use fmi2Reset)",
+                      v->name);
+            return fmi2Error;
+        }
+    }
+    for (size_t i = 0; i < nvr; ++i) {
+        *field(inst, vm_find_variable(vr[i])) = value[i] ? 1.0 : 0.0;
+    }
+    return fmi2OK;
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -621,6 +677,34 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     return inst == NULL ? fmi2Error : fmi2OK;
 }
 
+/* Logs what the model recorded during a step: ABS activity (logEvents) and wheels leaving or
+ * touching the road (logStatusWarning). */
+static void log_events(const LogContext *lc, const VmEventLog *events) {
+    for (int32_t k = 0; k < events->n; ++k) {
+        const VmEvent *e = &events->e[k];
+        const char *wheel = vm_wheel_name(e->wheel);
+        switch (e->kind) {
+        case VM_EV_ABS_ON:
+            log_message(lc, fmi2OK, CAT_EVENTS, "t = %.3f s: ABS releases brake pressure on %s", e->t, wheel);
+            break;
+        case VM_EV_ABS_OFF:
+            log_message(lc, fmi2OK, CAT_EVENTS, "t = %.3f s: ABS back to full pressure on %s", e->t, wheel);
+            break;
+        case VM_EV_LIFT_OFF:
+            log_message(lc, fmi2Warning, CAT_WARNING, "t = %.3f s: wheel %s lifted off the road (Fz = 0)",
+                        e->t, wheel);
+            break;
+        default:
+            log_message(lc, fmi2Warning, CAT_WARNING, "t = %.3f s: wheel %s is back on the road", e->t, wheel);
+            break;
+        }
+    }
+    if (events->dropped > 0) {
+        log_message(lc, fmi2OK, CAT_EVENTS, "%d more ABS or wheel-lift events in this step not listed",
+                    (int)events->dropped);
+    }
+}
+
 static int outputs_finite(const VmOutputs *y) {
     const double *v = (const double *)y;
     for (size_t i = 0; i < sizeof(VmOutputs) / sizeof(double); ++i) {
@@ -645,10 +729,13 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
         return fmi2Error;
     }
     if (communicationStepSize > MAX_INTERNAL_STEPS_PER_CALL * inst->run.model.p.internal_step) {
-        ERROR_MSG(inst, "fmi2DoStep: communicationStepSize %g s is more than %g internal steps of %g s; "
-                  "split it into shorter steps", communicationStepSize, MAX_INTERNAL_STEPS_PER_CALL,
-                  inst->run.model.p.internal_step);
-        return fmi2Error;
+        /* Nothing was computed and the instance is unchanged: the importer may retry with a
+         * shorter step (fmi2Discard, not fmi2Error, which would end its simulation). */
+        log_message(&inst->log, fmi2Discard, CAT_DISCARD,
+                    "fmi2DoStep: communicationStepSize %g s is more than %g internal steps of %g s; "
+                    "nothing computed, retry with shorter steps", communicationStepSize,
+                    MAX_INTERNAL_STEPS_PER_CALL, inst->run.model.p.internal_step);
+        return fmi2Discard;
     }
     if (!(fabs(currentCommunicationPoint - t) <= 1e-9 * (1.0 + fabs(t)))) {
         ERROR_MSG(inst, "fmi2DoStep: currentCommunicationPoint %.17g is not the FMU's time %.17g",
@@ -661,7 +748,10 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                   t + communicationStepSize, inst->run.stop_time);
         return fmi2Error;
     }
+    inst->run.model.events.n = 0;
+    inst->run.model.events.dropped = 0;
     vm_advance(&inst->run.model, communicationStepSize);
+    log_events(&inst->log, &inst->run.model.events);
     if (!outputs_finite(&inst->run.model.y)) {
         ERROR_MSG(inst, "fmi2DoStep: the solution is not finite at t = %g", inst->run.model.s.t);
         inst->run.state = ST_ERROR;

@@ -130,6 +130,22 @@ int vm_validate(const VmParams *p, char *msg, size_t msg_size) {
             "internal_step = %g s is too large for the wheel-hop mode (%.1f Hz): use <= %g s", h,
             sqrt(k_max / mu_min) / 6.283185307179586,
             0.5 / fmax(sqrt(k_max / mu_min), c_max / mu_min));
+    /* The sprung body's roll and pitch modes on the springs (wheels held): semi-implicit Euler
+     * with explicit damping needs h omega and h c / I well below 2, as the wheel-hop mode. */
+    const double tf2 = p->track_front * p->track_front, tr2 = p->track_rear * p->track_rear;
+    const double c_roll = 0.5 * (p->damper_front * tf2 + p->damper_rear * tr2);
+    const double k_pitch = 2.0 * (p->spring_front * p->lf * p->lf + p->spring_rear * p->lr * p->lr);
+    const double c_pitch = 2.0 * (p->damper_front * p->lf * p->lf + p->damper_rear * p->lr * p->lr);
+    const double ixx_min = fmax(4.0 * h * h * k_roll, 2.0 * h * c_roll);
+    const double iyy_min = fmax(4.0 * h * h * k_pitch, 2.0 * h * c_pitch);
+    REQUIRE(p->ixx > ixx_min,
+            "ixx = %g kg m^2 is too small for the body's roll mode at internal_step = %g s "
+            "(roll stiffness %g N m/rad, damping %g N m s/rad): needs ixx > %g kg m^2 or a smaller "
+            "internal_step", p->ixx, h, k_roll, c_roll, ixx_min);
+    REQUIRE(p->iyy > iyy_min,
+            "iyy = %g kg m^2 is too small for the body's pitch mode at internal_step = %g s "
+            "(pitch stiffness %g N m/rad, damping %g N m s/rad): needs iyy > %g kg m^2 or a smaller "
+            "internal_step", p->iyy, h, k_pitch, c_pitch, iyy_min);
     const double fz_max = p->mass * p->gravity * fmax(p->lf, p->lr) / (2.0 * L);
     const double kx = p->tire_long_b * p->tire_long_stiffness_scale * p->tire_long_c *
                       p->tire_long_d * fz_max * 1.5;
@@ -185,6 +201,7 @@ void vm_initialize(VmModel *m, double start_time) {
     }
 
     memset(s, 0, sizeof(*s));
+    memset(&m->events, 0, sizeof m->events);
     s->t = start_time;
     s->x = p->x0;
     s->y = p->y0;
@@ -287,6 +304,24 @@ static void push_brake_sample(VmModel *m) {
     s->brake_window += s->brake_history[enter] - s->brake_history[leave];
 }
 
+/* Appends an event at the current time (counted only once the log is full). */
+static void record_event(VmModel *m, VmEventKind kind, int wheel) {
+    VmEventLog *log = &m->events;
+    if (log->n < VM_MAX_EVENTS) {
+        log->e[log->n].t = m->s.t;
+        log->e[log->n].kind = (int32_t)kind;
+        log->e[log->n].wheel = wheel;
+        log->n += 1;
+    } else {
+        log->dropped += 1;
+    }
+}
+
+const char *vm_wheel_name(int wheel) {
+    static const char *const names[4] = {"FL", "FR", "RL", "RR"};
+    return wheel >= 0 && wheel < 4 ? names[wheel] : "?";
+}
+
 static void step(VmModel *m, double h) {
     const VmParams *p = &m->p;
     const VmDerived *d = &m->d;
@@ -313,15 +348,28 @@ static void step(VmModel *m, double h) {
         double f = s->abs_factor[i];
         const double mu = m->u.mu[i] > MU_MIN ? m->u.mu[i] : MU_MIN;
         const double kappa_peak = d->x_peak_long * mu / d->long_b;
+        /* Braking slip is negative in the wheel's direction of travel, also when it moves
+         * backwards (a spin, or reversing): a locked wheel sliding backwards has kappa > 0. */
+        const double slip = e.vlong[i] < 0.0 ? -e.kappa[i] : e.kappa[i];
         if (p->abs_enabled != 0.0 && t_cmd > 0.0 && speed > p->abs_min_speed &&
-            e.kappa[i] < -p->abs_slip_release * kappa_peak) {
+            slip < -p->abs_slip_release * kappa_peak) {
             f -= p->abs_release_rate * h;
         } else if (p->abs_enabled == 0.0 || speed <= p->abs_min_speed ||
-                   e.kappa[i] > -p->abs_slip_reapply * kappa_peak) {
+                   slip > -p->abs_slip_reapply * kappa_peak) {
             f += p->abs_reapply_rate * h;
         }
         s->abs_factor[i] = clampd(f, 0.0, 1.0);
         tb[i] = s->abs_factor[i] * t_cmd;
+        const int32_t active = s->abs_factor[i] < 1.0;
+        if (active != s->abs_active[i]) {
+            s->abs_active[i] = active;
+            record_event(m, active ? VM_EV_ABS_ON : VM_EV_ABS_OFF, i);
+        }
+        const int32_t lifted = e.fz[i] <= 0.0;
+        if (lifted != s->lifted[i]) {
+            s->lifted[i] = lifted;
+            record_event(m, lifted ? VM_EV_LIFT_OFF : VM_EV_TOUCH_DOWN, i);
+        }
     }
 
     /* Wheel spin: linearly implicit in the slip force, brake as a friction torque. */

@@ -86,8 +86,28 @@ typedef struct {
     int64_t brake_window;      /* sum of the build-up window, fixed point */
     int32_t brake_head;
     int32_t pad;
+    int32_t abs_active[4];     /* 1 while the ABS holds the pressure factor below 1 */
+    int32_t lifted[4];         /* 1 while the wheel is off the road (Fz = 0) */
     int64_t brake_history[VM_BRAKE_HISTORY]; /* demand per grid point, fixed point */
 } VmState;
+
+/* What happened during one vm_advance, for the FMI wrappers to log (logEvents: ABS activity;
+ * logStatusWarning: a wheel leaving or touching the road). */
+typedef enum { VM_EV_ABS_ON, VM_EV_ABS_OFF, VM_EV_LIFT_OFF, VM_EV_TOUCH_DOWN } VmEventKind;
+
+typedef struct {
+    double t;
+    int32_t kind; /* VmEventKind */
+    int32_t wheel;
+} VmEvent;
+
+#define VM_MAX_EVENTS 32
+
+typedef struct {
+    int32_t n;       /* events recorded in e[] */
+    int32_t dropped; /* events past VM_MAX_EVENTS, counted only */
+    VmEvent e[VM_MAX_EVENTS];
+} VmEventLog;
 
 typedef struct {
     double x, y, yaw, vx, vy, yaw_rate, ax, ay;
@@ -102,6 +122,7 @@ typedef struct {
     VmInputs u;
     VmState s;
     VmOutputs y;
+    VmEventLog events; /* cleared by the caller; filled by vm_advance */
 } VmModel;
 
 /* Checks the parameters; returns 0 when valid, otherwise writes the reason into msg. */
@@ -110,11 +131,15 @@ int vm_validate(const VmParams *p, char *msg, size_t msg_size);
 /* Computes the derived quantities and the initial state (static equilibrium at v0). */
 void vm_initialize(VmModel *m, double start_time);
 
-/* Advances by h seconds: whole internal steps plus a remainder; then refreshes the outputs. */
+/* Advances by h seconds: whole internal steps plus a remainder; then refreshes the outputs.
+ * Appends what happened (ABS activity, wheel lift) to m->events. */
 void vm_advance(VmModel *m, double h);
 
 /* Recomputes the outputs from the current state and inputs. */
 void vm_update_outputs(VmModel *m);
+
+/* "FL", "FR", "RL" or "RR". */
+const char *vm_wheel_name(int wheel);
 
 #if defined(__GNUC__)
 #pragma GCC visibility pop

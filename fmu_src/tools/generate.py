@@ -1,21 +1,31 @@
-"""Generate modelDescription.xml, buildDescription.xml and the C variable table from variables.csv.
+"""Generate the FMI 2.0 and 3.0 model descriptions, build descriptions and the C variable table
+from variables.csv.
 
 Run by CMake at build time (stdlib only), so the FMU's interface has one source of truth:
     python generate.py --table variables.csv --out DIR --source src/a.c --source ...
-The GUID is a hash of the table and every source file, so any change gives a new GUID.
+writes DIR/modelDescription.xml and DIR/buildDescription.xml (FMI 2.0), the same two under
+DIR/fmi3/ (FMI 3.0) and DIR/vm_variables.[ch]. Sources named fmi2_* belong to the FMI 2.0 FMU
+only, fmi3_* to the FMI 3.0 one. The GUID (FMI 3.0: instantiation token) is a hash of the table
+and every source file, so any change gives a new one. generationDateAndTime is
+$SOURCE_DATE_EPOCH when set (reproducible builds), else the time of generation.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import datetime
 import hashlib
+import os
 import sys
 import uuid
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 MODEL_IDENTIFIER = "VehiclePlant"
+MODEL_VERSION = "0.2.0"  # bumped with every change of the interface or the behaviour
+AUTHOR = "mil-bench developers"
+GENERATION_TOOL = f"mil-bench FMU generator {MODEL_VERSION}"
 DESCRIPTION = (
     "14-DOF-lite passenger-car plant: sprung body (6), wheel spins (4), unsprung vertical (4); "
     "Magic Formula tires with combined slip and relaxation, brake system with dead time, "
@@ -42,39 +52,60 @@ UNITS = {
     "kg.m2": {"kg": 1, "m": 2},
     "kg/m3": {"kg": 1, "m": -3},
 }
+# Display units by unit (factor: value in the display unit = factor * value in the unit).
+DISPLAY_UNITS = {
+    "rad": ("deg", 57.29577951308232),
+    "rad/s": ("deg/s", 57.29577951308232),
+    "m/s": ("km/h", 3.6),
+}
 CAUSALITIES = {"input", "output", "parameter"}
+TYPES = {"Real", "Boolean"}
 LOG_CATEGORIES = {
-    "logStatusWarning": "Warnings",
+    "logStatusWarning": "Warnings: a wheel leaving or touching the road",
+    "logStatusDiscard": "A step refused with fmi2Discard (nothing computed)",
     "logStatusError": "Errors (always reported)",
-    "logEvents": "Initialization summary and ABS activity",
+    "logEvents": "Initialization summary and ABS activity (pressure released, back to full)",
     "logAll": "All messages",
 }
+# The default experiment: 10 s from 20 m/s (v0's start value is 0, a car at rest).
+DEFAULT_EXPERIMENT = 'startTime="0.0" stopTime="10.0" stepSize="0.01"'
+# FMI 3.0 needs the independent variable; value reference 0 is free in the table.
+TIME_VR = 0
 
 
 class TableError(Exception):
     pass
 
 
+def is_boolean(row: dict[str, str]) -> bool:
+    """Boolean rows (column `type`; a table without it is all Real)."""
+    return (row.get("type") or "Real") == "Boolean"
+
+
 def read_table(path: Path) -> list[dict[str, str]]:
     with path.open(newline="", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
     seen_names: set[str] = set()
-    seen_vrs: set[int] = set()
+    seen_vrs: set[int] = {TIME_VR}
     for line, row in enumerate(rows, start=2):
         where = f"{path}:{line}"
         name = row["name"]
-        if not name.isidentifier() or name in seen_names:
-            raise TableError(f"{where}: name {name!r} is not a unique identifier")
+        if not name.isidentifier() or name in seen_names or name == "time":
+            raise TableError(f"{where}: name {name!r} is not a unique identifier other than 'time'")
         vr = int(row["vr"])
         if vr in seen_vrs or not 0 <= vr < 4096:
-            raise TableError(f"{where}: value reference {vr} is not unique or out of 0..4095")
+            raise TableError(f"{where}: value reference {vr} is not unique or out of 1..4095")
         if row["causality"] not in CAUSALITIES:
             raise TableError(f"{where}: causality {row['causality']!r} not in {CAUSALITIES}")
+        if (row.get("type") or "Real") not in TYPES:
+            raise TableError(f"{where}: type {row['type']!r} not in {TYPES}")
         if row["unit"] not in UNITS:
             raise TableError(f"{where}: unit {row['unit']!r} is not defined in generate.py")
         if not row["description"].strip():
             raise TableError(f"{where}: {name} has no description")
         has_start = row["causality"] != "output"
+        if is_boolean(row) and (not has_start or row["start"] not in ("0", "1")):
+            raise TableError(f"{where}: Boolean {name} must be a parameter or input, start 0 or 1")
         if has_start:
             start, lo, hi = float(row["start"]), float(row["min"]), float(row["max"])
             if not lo <= start <= hi:
@@ -92,15 +123,80 @@ def guid(table: Path, sources: list[Path]) -> str:
     return "{" + str(uuid.UUID(bytes=digest.digest()[:16], version=4)) + "}"
 
 
-def model_description(rows: list[dict[str, str]], guid_: str, sources: list[str]) -> str:
+def generation_time() -> str:
+    """$SOURCE_DATE_EPOCH (reproducible builds) or now, as an xs:dateTime in UTC."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    when = (
+        datetime.datetime.fromtimestamp(int(epoch), datetime.UTC)
+        if epoch
+        else datetime.datetime.now(datetime.UTC)
+    )
+    return when.strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def _header_attrs(identifier: str, when: str) -> str:
+    return (
+        f' modelName="{identifier}" description={quoteattr(DESCRIPTION)}'
+        f' version="{MODEL_VERSION}" author="{AUTHOR}" generationTool="{GENERATION_TOOL}"'
+        f' generationDateAndTime="{when}" variableNamingConvention="flat"'
+    )
+
+
+def _unit_definitions(rows: list[dict[str, str]]) -> list[str]:
+    out = ["  <UnitDefinitions>"]
+    for unit in sorted({row["unit"] for row in rows}):
+        exps = " ".join(f'{k}="{v}"' for k, v in UNITS[unit].items())
+        display = ""
+        if unit in DISPLAY_UNITS:
+            dname, factor = DISPLAY_UNITS[unit]
+            display = f'<DisplayUnit name="{dname}" factor="{factor!r}"/>'
+        out.append(f'    <Unit name="{unit}"><BaseUnit {exps}/>{display}</Unit>')
+    out.append("  </UnitDefinitions>")
+    return out
+
+
+def _log_categories() -> list[str]:
+    return (
+        ["  <LogCategories>"]
+        + [
+            f'    <Category name="{name}" description="{text}"/>'
+            for name, text in LOG_CATEGORIES.items()
+        ]
+        + ["  </LogCategories>"]
+    )
+
+
+def _real_attrs(row: dict[str, str]) -> str:
+    attrs = f'unit="{row["unit"]}"'
+    if row["unit"] in DISPLAY_UNITS:
+        attrs += f' displayUnit="{DISPLAY_UNITS[row["unit"]][0]}"'
+    if row["causality"] != "output":
+        attrs += f' start="{float(row["start"])!r}" min="{float(row["min"])!r}"'
+        attrs += f' max="{float(row["max"])!r}"'
+    return attrs
+
+
+def _variability(row: dict[str, str]) -> str:
+    if row["causality"] == "parameter":
+        return "fixed"
+    return "discrete" if is_boolean(row) else "continuous"
+
+
+def model_description(
+    rows: list[dict[str, str]],
+    guid_: str,
+    sources: list[str],
+    identifier: str = MODEL_IDENTIFIER,
+    when: str = "",
+) -> str:
+    """The FMI 2.0 modelDescription.xml."""
     out = ['<?xml version="1.0" encoding="UTF-8"?>']
     out.append(
-        f'<fmiModelDescription fmiVersion="2.0" modelName="{MODEL_IDENTIFIER}" guid="{guid_}"'
-        f' description={quoteattr(DESCRIPTION)} generationTool="fmu_src/tools/generate.py"'
-        ' variableNamingConvention="flat" numberOfEventIndicators="0">'
+        f'<fmiModelDescription fmiVersion="2.0" guid="{guid_}"'
+        f'{_header_attrs(identifier, when or generation_time())} numberOfEventIndicators="0">'
     )
     out.append(
-        f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false"'
+        f'  <CoSimulation modelIdentifier="{identifier}" needsExecutionTool="false"'
         ' canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false"'
         ' maxOutputDerivativeOrder="0" canRunAsynchronuously="false"'
         ' canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="false"'
@@ -111,33 +207,21 @@ def model_description(rows: list[dict[str, str]], guid_: str, sources: list[str]
     out += [f'      <File name="{name}"/>' for name in sources]
     out.append("    </SourceFiles>")
     out.append("  </CoSimulation>")
-    out.append("  <UnitDefinitions>")
-    for unit in sorted({row["unit"] for row in rows}):
-        exps = " ".join(f'{k}="{v}"' for k, v in UNITS[unit].items())
-        out.append(f'    <Unit name="{unit}"><BaseUnit {exps}/></Unit>')
-    out.append("  </UnitDefinitions>")
-    out.append("  <LogCategories>")
-    out += [
-        f'    <Category name="{name}" description="{text}"/>'
-        for name, text in LOG_CATEGORIES.items()
-    ]
-    out.append("  </LogCategories>")
-    out.append('  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.01"/>')
+    out += _unit_definitions(rows)
+    out += _log_categories()
+    out.append(f"  <DefaultExperiment {DEFAULT_EXPERIMENT}/>")
     out.append("  <ModelVariables>")
     for index, row in enumerate(rows, start=1):
-        causality = row["causality"]
-        variability = "fixed" if causality == "parameter" else "continuous"
         attrs = (
-            f'name="{row["name"]}" valueReference="{row["vr"]}" causality="{causality}"'
-            f' variability="{variability}" description={quoteattr(row["description"])}'
+            f'name="{row["name"]}" valueReference="{row["vr"]}" causality="{row["causality"]}"'
+            f' variability="{_variability(row)}" description={quoteattr(row["description"])}'
         )
-        real = f'unit="{row["unit"]}"'
-        if causality != "output":
-            real += f' start="{float(row["start"])!r}" min="{float(row["min"])!r}"'
-            real += f' max="{float(row["max"])!r}"'
         out.append(f"    <!-- {index} -->")
         out.append(f"    <ScalarVariable {attrs}>")
-        out.append(f"      <Real {real}/>")
+        if is_boolean(row):
+            out.append(f'      <Boolean start="{"true" if row["start"] == "1" else "false"}"/>')
+        else:
+            out.append(f"      <Real {_real_attrs(row)}/>")
         out.append("    </ScalarVariable>")
     out.append("  </ModelVariables>")
     outputs = [i for i, row in enumerate(rows, start=1) if row["causality"] == "output"]
@@ -154,21 +238,98 @@ def model_description(rows: list[dict[str, str]], guid_: str, sources: list[str]
     return "\n".join(out) + "\n"
 
 
-def build_description(sources: list[str]) -> str:
+def model_description3(
+    rows: list[dict[str, str]], token: str, identifier: str = MODEL_IDENTIFIER, when: str = ""
+) -> str:
+    """The FMI 3.0 modelDescription.xml: the same variables, Float64 and Boolean."""
+    out = ['<?xml version="1.0" encoding="UTF-8"?>']
+    out.append(
+        f'<fmiModelDescription fmiVersion="3.0" instantiationToken="{token}"'
+        f"{_header_attrs(identifier, when or generation_time())}>"
+    )
+    out.append(
+        f'  <CoSimulation modelIdentifier="{identifier}" needsExecutionTool="false"'
+        ' canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true"'
+        ' canSerializeFMUState="true" providesDirectionalDerivatives="false"'
+        ' providesAdjointDerivatives="false" canHandleVariableCommunicationStepSize="true"'
+        ' maxOutputDerivativeOrder="0" providesIntermediateUpdate="false"'
+        ' canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false"'
+        ' providesEvaluateDiscreteStates="false"/>'
+    )
+    out += _unit_definitions(rows)
+    out += _log_categories()
+    out.append(f"  <DefaultExperiment {DEFAULT_EXPERIMENT}/>")
+    out.append("  <ModelVariables>")
+    out.append(
+        f'    <Float64 name="time" valueReference="{TIME_VR}" causality="independent"'
+        ' variability="continuous" description="Simulation time" unit="s"/>'
+    )
+    for row in rows:
+        attrs = (
+            f'name="{row["name"]}" valueReference="{row["vr"]}" causality="{row["causality"]}"'
+            f' variability="{_variability(row)}" description={quoteattr(row["description"])}'
+        )
+        if is_boolean(row):
+            start = "true" if row["start"] == "1" else "false"
+            out.append(f'    <Boolean {attrs} start="{start}"/>')
+        else:
+            out.append(f"    <Float64 {attrs} {_real_attrs(row)}/>")
+    out.append("  </ModelVariables>")
+    outputs = [row["vr"] for row in rows if row["causality"] == "output"]
+    out.append("  <ModelStructure>")
+    out += [f'    <Output valueReference="{vr}" dependencies=""/>' for vr in outputs]
+    out += [f'    <InitialUnknown valueReference="{vr}"/>' for vr in outputs]
+    out.append("  </ModelStructure>")
+    out.append("</fmiModelDescription>")
+    return "\n".join(out) + "\n"
+
+
+def build_description(sources: list[str], identifier: str = MODEL_IDENTIFIER) -> str:
+    """sources/buildDescription.xml (its format is FMI 3.0's, used by FMI 2.0 FMUs too). The
+    math library is declared as a Library; fmpy's generic build does not link it (see
+    fmu_src/README.md), the CMakeLists.txt in sources/ does."""
     files = "\n".join(f'      <SourceFile name="{name}"/>' for name in sources)
     return (
         '<?xml version="1.0" encoding="UTF-8"?>\n'
         '<fmiBuildDescription fmiVersion="3.0">\n'
-        f'  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}">\n'
+        f'  <BuildConfiguration modelIdentifier="{identifier}">\n'
         '    <SourceFileSet language="C11">\n'
         f"{files}\n"
         "    </SourceFileSet>\n"
+        '    <Library name="m" external="true" description="The C math library (sin, cos,'
+        ' atan, sqrt, lround, ...): link with -lm where it is a library of its own (Linux,'
+        ' BSD); part of the C runtime on Windows and macOS"/>\n'
         "  </BuildConfiguration>\n"
         "</fmiBuildDescription>\n"
     )
 
 
-def c_header(rows: list[dict[str, str]], guid_: str) -> str:
+def sources_cmake(identifier: str, fmi: int, sources: list[str]) -> str:
+    """A standalone CMakeLists.txt for the FMU's sources/ folder that links the math library."""
+    headers = f"fmi{fmi}Functions.h"
+    files = " ".join(sources)
+    return f"""# Standalone build of the {identifier} FMU (FMI {fmi}.0) binary from this sources/ folder:
+#   cmake -S sources -B build -DFMI_HEADERS_DIR=<folder with {headers}> && cmake --build build
+# (fmpy ships the headers in <site-packages>/fmpy/c-code). Links the C math library, which a
+# host that does not link it itself would otherwise be missing (undefined symbol: lround).
+cmake_minimum_required(VERSION 3.16)
+project({identifier} C)
+set(FMI_HEADERS_DIR "" CACHE PATH "Folder with {headers}")
+if(NOT EXISTS "${{FMI_HEADERS_DIR}}/{headers}")
+    message(FATAL_ERROR "FMI_HEADERS_DIR='${{FMI_HEADERS_DIR}}' has no {headers}")
+endif()
+set(CMAKE_C_STANDARD 11)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+add_library({identifier} SHARED {files})
+set_target_properties({identifier} PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidden)
+target_include_directories({identifier} PRIVATE ${{CMAKE_CURRENT_SOURCE_DIR}} ${{FMI_HEADERS_DIR}})
+if(UNIX AND NOT APPLE)
+    target_link_libraries({identifier} PRIVATE m)
+endif()
+"""
+
+
+def c_header(rows: list[dict[str, str]], guid_: str, identifier: str = MODEL_IDENTIFIER) -> str:
     lines = [
         "/* Generated by fmu_src/tools/generate.py from variables.csv: do not edit. */",
         "#ifndef VM_VARIABLES_H",
@@ -178,7 +339,7 @@ def c_header(rows: list[dict[str, str]], guid_: str) -> str:
         "",
         '#include "vm_model.h"',
         "",
-        f'#define VM_MODEL_IDENTIFIER "{MODEL_IDENTIFIER}"',
+        f'#define VM_MODEL_IDENTIFIER "{identifier}"',
         f'#define VM_GUID "{guid_}"',
         f"#define VM_N_VARIABLES {len(rows)}",
         f"#define VM_VR_LIMIT {max(int(r['vr']) for r in rows) + 1}",
@@ -188,10 +349,12 @@ def c_header(rows: list[dict[str, str]], guid_: str) -> str:
     lines += [
         "",
         "typedef enum { VM_INPUT, VM_OUTPUT, VM_PARAMETER } VmCausality;",
+        "typedef enum { VM_REAL, VM_BOOLEAN } VmType; /* a Boolean is kept as 0.0 or 1.0 */",
         "",
         "typedef struct {",
         "    unsigned int vr;",
         "    VmCausality causality;",
+        "    VmType type;",
         "    size_t offset; /* of the double inside VmModel */",
         "    double min, max;",
         "    const char *name;",
@@ -230,7 +393,8 @@ def c_source(rows: list[dict[str, str]]) -> str:
         else:
             lo, hi = repr(float(r["min"])), repr(float(r["max"]))
         lines.append(
-            f"    {{{r['vr']}u, {causality[r['causality']]}, offsetof(VmModel, {r['field']}),"
+            f"    {{{r['vr']}u, {causality[r['causality']]},"
+            f" {'VM_BOOLEAN' if is_boolean(r) else 'VM_REAL'}, offsetof(VmModel, {r['field']}),"
             f' {lo}, {hi}, "{r["name"]}"}},'
         )
     lines += ["};", "", "static const short vr_index[VM_VR_LIMIT] = {"]
@@ -263,22 +427,31 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--table", type=Path, required=True)
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--source", type=Path, action="append", default=[])
+    parser.add_argument("--model-identifier", default=MODEL_IDENTIFIER)
     args = parser.parse_args(argv)
     try:
         rows = read_table(args.table)
     except (TableError, KeyError, ValueError) as exc:
         print(f"generate.py: {exc}", file=sys.stderr)
         return 1
+    ident = args.model_identifier
     # The sources as they appear in the FMU's sources/ folder (generated files included).
     names = sorted({p.name for p in args.source} | {"vm_variables.c"})
+    c_files = {
+        fmi: [n for n in names if n.endswith(".c") and not n.startswith(f"fmi{5 - fmi}_")]
+        for fmi in (2, 3)
+    }
     guid_ = guid(args.table, args.source)
-    args.out.mkdir(parents=True, exist_ok=True)
+    when = generation_time()
+    (args.out / "fmi3").mkdir(parents=True, exist_ok=True)
     files = {
-        "modelDescription.xml": model_description(
-            rows, guid_, [n for n in names if n.endswith(".c")]
-        ),
-        "buildDescription.xml": build_description([n for n in names if n.endswith(".c")]),
-        "vm_variables.h": c_header(rows, guid_),
+        "modelDescription.xml": model_description(rows, guid_, c_files[2], ident, when),
+        "buildDescription.xml": build_description(c_files[2], ident),
+        "CMakeLists.txt": sources_cmake(ident, 2, c_files[2]),
+        "fmi3/modelDescription.xml": model_description3(rows, guid_, ident, when),
+        "fmi3/buildDescription.xml": build_description(c_files[3], ident),
+        "fmi3/CMakeLists.txt": sources_cmake(ident, 3, c_files[3]),
+        "vm_variables.h": c_header(rows, guid_, ident),
         "vm_variables.c": c_source(rows),
     }
     for name, text in files.items():
