@@ -271,6 +271,9 @@ static fmi2Status initialize_model(Instance *inst, const char *function) {
         ERROR_MSG(inst, "%s: parameters refused: %s", function, msg);
         return fmi2Error;
     }
+    if (vm_footprint_warning(&inst->run.model.p, msg, sizeof msg) != 0) {
+        log_message(&inst->log, fmi2Warning, CAT_WARNING, "%s: %s", function, msg);
+    }
     vm_initialize(&inst->run.model, inst->run.start_time);
     return fmi2OK;
 }

@@ -281,6 +281,9 @@ static fmi3Status initialize_model(Instance *inst, const char *function) {
         ERROR_MSG(inst, "%s: parameters refused: %s", function, msg);
         return fmi3Error;
     }
+    if (vm_footprint_warning(&inst->run.model.p, msg, sizeof msg) != 0) {
+        log_message(&inst->log, fmi3Warning, CAT_WARNING, "%s: %s", function, msg);
+    }
     vm_initialize(&inst->run.model, inst->run.start_time);
     return fmi3OK;
 }

@@ -59,9 +59,6 @@ int vm_validate(const VmParams *p, char *msg, size_t msg_size) {
     REQUIRE(p->cg_to_front >= p->lf && p->cg_to_rear >= p->lr,
             "the footprint (cg_to_front %g, cg_to_rear %g m) must contain the axles (lf %g, lr %g m)",
             p->cg_to_front, p->cg_to_rear, p->lf, p->lr);
-    REQUIRE(fabs(p->cg_to_front + p->cg_to_rear - p->length) < 1e-3,
-            "cg_to_front + cg_to_rear = %g m must equal length = %g m",
-            p->cg_to_front + p->cg_to_rear, p->length);
     REQUIRE(p->width >= p->track_front && p->width >= p->track_rear,
             "width = %g m must be at least the track widths", p->width);
     REQUIRE(p->spring_front > 0.0 && p->spring_rear > 0.0, "spring rates must be > 0");
@@ -154,6 +151,14 @@ int vm_validate(const VmParams *p, char *msg, size_t msg_size) {
             "internal_step = %g s is too large for the low-speed tire slip (slip_speed_min = %g m/s)",
             h, p->slip_speed_min);
     REQUIRE(p->v0 >= 0.0, "v0 = %g m/s must be >= 0", p->v0);
+    return 0;
+}
+
+int vm_footprint_warning(const VmParams *p, char *msg, size_t msg_size) {
+    REQUIRE(fabs(p->cg_to_front + p->cg_to_rear - p->length) < 1e-3,
+            "cg_to_front + cg_to_rear = %g m differs from length = %g m: the footprint the bench "
+            "draws and checks for collisions is length long, from cg_to_front ahead of the centre "
+            "of gravity", p->cg_to_front + p->cg_to_rear, p->length);
     return 0;
 }
 

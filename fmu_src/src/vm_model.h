@@ -128,6 +128,10 @@ typedef struct {
 /* Checks the parameters; returns 0 when valid, otherwise writes the reason into msg. */
 int vm_validate(const VmParams *p, char *msg, size_t msg_size);
 
+/* Returns 1 (with the reason in msg) when the footprint is inconsistent (cg_to_front +
+ * cg_to_rear != length): not used by the dynamics, so a warning rather than a refusal. */
+int vm_footprint_warning(const VmParams *p, char *msg, size_t msg_size);
+
 /* Computes the derived quantities and the initial state (static equilibrium at v0). */
 void vm_initialize(VmModel *m, double start_time);
 

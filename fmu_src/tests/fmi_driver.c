@@ -290,14 +290,14 @@ static void check_same(Driver *d, int line, const char *what, const double *a, c
     }
 }
 
-/* Parameters within the table's ranges that vm_validate accepts but whose body modes the
- * explicit step cannot follow: with steering, the solution grows without bound within 0.1 s. */
+/* Parameters within the table's ranges that vm_validate accepts but whose solution diverges:
+ * a load sensitivity so strong for the nominal load that the peak friction is negative at the
+ * static wheel loads; with steering, the solution grows without bound within 1 s. */
 static const struct {
     fmi2ValueReference vr;
     double value;
-} UNSTABLE[] = {{VM_VR_IXX, 1.0},           {VM_VR_IYY, 1.0}, {VM_VR_ARB_FRONT, 1.0e7},
-                {VM_VR_ARB_REAR, 1.0e7},    {VM_VR_V0, 20.0}, {VM_VR_INTERNAL_STEP, 0.005},
-                {VM_VR_SLIP_SPEED_MIN, 5.0}};
+} UNSTABLE[] = {{VM_VR_TIRE_LOAD_SENSITIVITY, -0.45}, {VM_VR_TIRE_NOMINAL_LOAD, 500.0},
+                {VM_VR_V0, 20.0}};
 
 typedef struct {
     fmi2Component c;
@@ -772,8 +772,12 @@ static void script_do_step(Driver *d) {
     CHECK(d, WANT_ERROR, size_msg, a->DoStep(c, 0.0, INFINITY, fmi2True));
     CHECK(d, WANT_ERROR, size_msg, a->DoStep(c, 0.0, -INFINITY, fmi2True));
     /* More than 1e6 internal steps (1000 s at 1 ms) in one call. */
-    CHECK(d, WANT_ERROR, "internal steps", a->DoStep(c, 0.0, 1000.5, fmi2True));
-    CHECK(d, WANT_ERROR, "internal steps", a->DoStep(c, 0.0, 1e300, fmi2True));
+    CHECK(d, WANT_DISCARD, NULL, a->DoStep(c, 0.0, 1000.5, fmi2True));
+    CHECK(d, WANT_DISCARD, NULL, a->DoStep(c, 0.0, 1e300, fmi2True));
+    /* Discard computed nothing: the same instance takes the step cut shorter. */
+    CHECK_OK(d, a->DoStep(c, 0.0, H, fmi2True));
+    CHECK_OK(d, a->Reset(c));
+    initialize(d, c);
     const char *point_msg = "currentCommunicationPoint";
     CHECK(d, WANT_ERROR, point_msg, a->DoStep(c, NAN, H, fmi2True));
     CHECK(d, WANT_ERROR, point_msg, a->DoStep(c, INFINITY, H, fmi2True));
@@ -825,6 +829,10 @@ static void script_set_get(Driver *d) {
      * their [min, max]. */
     for (size_t i = 0; i < VM_N_VARIABLES; ++i) {
         const VmVariable *var = &vm_variables[i];
+        if (var->type == VM_BOOLEAN) {
+            set1(d, __LINE__, c, var->vr, 1.0, WANT_ERROR, "use fmi2SetBoolean");
+            continue;
+        }
         if (var->causality == VM_OUTPUT) {
             set1(d, __LINE__, c, var->vr, 0.0, WANT_ERROR, "is an output");
             continue;
@@ -851,7 +859,10 @@ static void script_set_get(Driver *d) {
     CHECK_TRUE(d, get1(d, __LINE__, c, VM_VR_SPEED) == 15.0);
     for (size_t i = 0; i < VM_N_VARIABLES; ++i) {
         const VmVariable *var = &vm_variables[i];
-        if (var->causality == VM_PARAMETER) {
+        if (var->type == VM_BOOLEAN) {
+            const fmi2Boolean on = fmi2True;
+            CHECK(d, WANT_ERROR, "fixed after initialization", a->SetBoolean(c, &var->vr, 1, &on));
+        } else if (var->causality == VM_PARAMETER) {
             set1(d, __LINE__, c, var->vr, start_value(d, var), WANT_ERROR,
                  "fixed after initialization");
         } else if (var->causality == VM_INPUT) {
@@ -874,30 +885,39 @@ static void script_set_get(Driver *d) {
     }
     fmi2ValueReference every[VM_N_VARIABLES + 1];
     double values[VM_N_VARIABLES + 1];
+    size_t n_real = 0;
     for (size_t i = 0; i < VM_N_VARIABLES; ++i) {
-        every[i] = vm_variables[i].vr;
+        if (vm_variables[i].type == VM_REAL) {
+            every[n_real++] = vm_variables[i].vr;
+        }
     }
-    CHECK_OK(d, a->GetReal(c, every, VM_N_VARIABLES, values));
+    CHECK_OK(d, a->GetReal(c, every, n_real, values));
     int finite = 1;
-    for (size_t i = 0; i < VM_N_VARIABLES; ++i) {
+    for (size_t i = 0; i < n_real; ++i) {
         finite &= isfinite(values[i]) != 0;
     }
     CHECK_TRUE(d, finite);
-    every[VM_N_VARIABLES] = 99u;
-    CHECK(d, WANT_ERROR, "unknown value reference 99",
-          a->GetReal(c, every, VM_N_VARIABLES + 1, values));
+    every[n_real] = 99u;
+    CHECK(d, WANT_ERROR, "unknown value reference 99", a->GetReal(c, every, n_real + 1, values));
+    const fmi2ValueReference abs_vr = VM_VR_ABS_ENABLED;
+    CHECK(d, WANT_ERROR, "use fmi2GetBoolean", a->GetReal(c, &abs_vr, 1, &v));
 
-    /* The FMU has Real variables only. */
+    /* Real and Boolean variables only; abs_enabled is the one Boolean. */
     fmi2Integer iv = 0;
     fmi2Boolean bv = 0;
     fmi2String sv = NULL;
-    const char *only_real = "only Real";
+    const char *only_real = "only Real and Boolean";
+    const char *not_boolean = "not a Boolean variable";
     CHECK(d, WANT_ERROR, only_real, a->GetInteger(c, &steer, 1, &iv));
-    CHECK(d, WANT_ERROR, only_real, a->GetBoolean(c, &steer, 1, &bv));
+    CHECK(d, WANT_ERROR, not_boolean, a->GetBoolean(c, &steer, 1, &bv));
     CHECK(d, WANT_ERROR, only_real, a->GetString(c, &steer, 1, &sv));
     CHECK(d, WANT_ERROR, only_real, a->SetInteger(c, &steer, 1, &iv));
-    CHECK(d, WANT_ERROR, only_real, a->SetBoolean(c, &steer, 1, &bv));
+    CHECK(d, WANT_ERROR, not_boolean, a->SetBoolean(c, &steer, 1, &bv));
     CHECK(d, WANT_ERROR, only_real, a->SetString(c, &steer, 1, &sv));
+    CHECK(d, WANT_ERROR, "NULL", a->GetBoolean(c, NULL, 1, NULL));
+    CHECK(d, WANT_ERROR, "NULL", a->SetBoolean(c, NULL, 1, NULL));
+    CHECK_OK(d, a->GetBoolean(c, &abs_vr, 1, &bv));
+    CHECK_TRUE(d, bv == fmi2True);
     CHECK(d, WANT_ERROR, only_real, a->GetInteger(c, NULL, 1, NULL));
     CHECK(d, WANT_ERROR, only_real, a->SetString(c, NULL, 1, NULL));
     a->FreeInstance(c);
@@ -913,10 +933,9 @@ static const struct {
         double value;
     } set[4];
 } REFUSED[] = {
-    {"sprung mass", 1, {{VM_VR_UNSPRUNG_MASS_FRONT, 500.0}}},
-    {"must contain the axles", 1, {{VM_VR_LF, 3.0}}},
-    {"must equal length", 1, {{VM_VR_LENGTH, 5.0}}},
-    {"at least the track widths", 1, {{VM_VR_WIDTH, 1.5}}},
+    {"sprung mass", 2, {{VM_VR_MASS, 400.0}, {VM_VR_UNSPRUNG_MASS_FRONT, 100.0}}},
+    {"must contain the axles", 2, {{VM_VR_LF, 2.2}, {VM_VR_CG_TO_FRONT, 1.25}}},
+    {"at least the track widths", 2, {{VM_VR_WIDTH, 1.6}, {VM_VR_TRACK_FRONT, 1.85}}},
     {"sprung-mass centre of gravity height",
      2,
      {{VM_VR_CG_HEIGHT, 0.05}, {VM_VR_WHEEL_RADIUS, 1.0}}},
@@ -926,16 +945,12 @@ static const struct {
       {VM_VR_SPRING_REAR, 1000.0},
       {VM_VR_ARB_FRONT, 0.0},
       {VM_VR_ARB_REAR, 0.0}}},
-    {"Magic Formula C", 1, {{VM_VR_TIRE_LONG_C, 1.0}}},
-    {"Magic Formula C", 1, {{VM_VR_TIRE_LAT_C, 2.0}}},
-    {"Magic Formula E", 1, {{VM_VR_TIRE_LONG_E, 1.0}}},
-    {"Magic Formula E", 1, {{VM_VR_TIRE_LAT_E, 1.0}}},
-    {"tire_load_sensitivity", 1, {{VM_VR_TIRE_LOAD_SENSITIVITY, -0.5}}},
-    {"abs_enabled", 1, {{VM_VR_ABS_ENABLED, 0.5}}},
-    {"ABS thresholds", 1, {{VM_VR_ABS_SLIP_REAPPLY, 2.0}}},
+    {"ABS thresholds", 2, {{VM_VR_ABS_SLIP_REAPPLY, 1.25}, {VM_VR_ABS_SLIP_RELEASE, 0.85}}},
     {"internal steps of history", 2, {{VM_VR_BRAKE_TAU1, 5.0}, {VM_VR_BRAKE_TAU2, 5.0}}},
-    {"wheel-hop mode", 1, {{VM_VR_INTERNAL_STEP, 0.01}}},
-    {"low-speed tire slip", 1, {{VM_VR_INTERNAL_STEP, 0.005}}},
+    {"wheel-hop mode", 2, {{VM_VR_INTERNAL_STEP, 0.0025}, {VM_VR_TIRE_VERTICAL_STIFFNESS, 5.0e6}}},
+    {"ixx = 20", 3, {{VM_VR_IXX, 20.0}, {VM_VR_DAMPER_FRONT, 15000.0}, {VM_VR_DAMPER_REAR, 15000.0}}},
+    {"iyy = 50", 2, {{VM_VR_IYY, 50.0}, {VM_VR_SPRING_FRONT, 5.0e6}}},
+    {"low-speed tire slip", 2, {{VM_VR_INTERNAL_STEP, 0.0025}, {VM_VR_TIRE_LONG_STIFFNESS_SCALE, 3.0}}},
 };
 
 static void script_parameters_refused(Driver *d) {
