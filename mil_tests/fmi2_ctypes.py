@@ -9,6 +9,7 @@ sec. 4.2.4) for the states this FMU can reach, written from the standard, not fr
 from __future__ import annotations
 
 import ctypes
+import struct
 from collections.abc import Iterable
 from ctypes import (
     CFUNCTYPE,
@@ -135,15 +136,34 @@ SIGNATURES: dict[str, tuple[object, list[object]]] = {
     "fmi2GetStringStatus": (c_int, [_C, c_int, _S]),
 }
 
-# An in-range parameter set that passes the initialization checks but whose pitch mode (minimum
-# pitch inertia on the stiffest springs, ~9000 rad/s) the 1 ms semi-implicit Euler step cannot
-# hold: any step of 0.05 s or more from a moving start diverges to a non-finite state, whatever
-# the inputs. This is the genuine route to the FMU's error state through legal calls.
-UNSTABLE = {"iyy": 1.0, "spring_front": 1.0e7, "spring_rear": 1.0e7, "unsprung_mass_rear": 45.0}
-UNSTABLE_V0 = 20.0
-DIVERGING_STEP = 0.05
 # Each value in range, but together inconsistent: fmi2ExitInitializationMode refuses them.
-INCONSISTENT = {"mass": 150.0}
+INCONSISTENT = {"mass": 400.0, "unsprung_mass_front": 100.0}
+# Every in-range parameter set the initialization accepts stays finite (the body, wheel-hop and
+# tire-slip checks), so the error state is reached through a state whose speed is set to 1e300:
+# the serialized bytes (layout documented in fmu_src/README.md: 8-byte magic, 40-byte GUID,
+# 8-byte size, 8-byte FNV-1a checksum of the body that follows) with vx overwritten and the
+# checksum recomputed, which the FMU accepts; its next step's drag is not finite.
+MARKER_V0 = 12.345678901234567
+POISON_VX = 1e300
+_CHECKSUM_AT, _BODY_AT = 56, 64
+
+
+def fnv1a(data: bytes) -> int:
+    """64-bit FNV-1a, the checksum of the FMU's serialized states."""
+    h = 14695981039346656037
+    for b in data:
+        h = ((h ^ b) * 1099511628211) & 0xFFFFFFFFFFFFFFFF
+    return h
+
+
+def poisoned(blob: bytes) -> bytes:
+    """A serialized state taken at v0 = MARKER_V0 with vx set to POISON_VX, checksum fixed: the
+    marker's first occurrence in the body is the parameter v0, its second the state vx."""
+    marker = struct.pack("<d", MARKER_V0)
+    body = bytearray(blob[_BODY_AT:])
+    at = body.index(marker, body.index(marker) + 1)
+    body[at : at + 8] = struct.pack("<d", POISON_VX)
+    return blob[:_CHECKSUM_AT] + struct.pack("<Q", fnv1a(bytes(body))) + bytes(body)
 
 
 @dataclass(frozen=True)
@@ -156,6 +176,7 @@ class Variable:
     start: float | None
     min: float
     max: float
+    type: str = "Real"
 
 
 def read_variables(unzipped: Path) -> tuple[str, dict[str, Variable]]:
@@ -169,11 +190,21 @@ def read_variables(unzipped: Path) -> tuple[str, dict[str, Variable]]:
             v.name,
             v.valueReference,
             v.causality,
-            None if v.start is None else float(v.start),
+            _start(v),
             float("-inf") if v.min is None else float(v.min),
             float("inf") if v.max is None else float(v.max),
+            v.type,
         )
     return md.guid, out
+
+
+def _start(v) -> float | None:
+    """A start value as a float (Booleans 0.0 or 1.0)."""
+    if v.start is None:
+        return None
+    if v.type == "Boolean":
+        return 1.0 if v.start in (True, "true", "1") else 0.0
+    return float(v.start)
 
 
 def binary_path(unzipped: Path) -> Path:
@@ -252,6 +283,34 @@ class Fmi2:
         out = doubles([0.0])
         return self.fmi2GetReal(c, uints([vr]), 1, out), out[0]
 
+    def state_bytes(self, c: int) -> bytes:
+        """The instance's current FMU state, serialized (raises if a call fails)."""
+        state = c_void_p()
+        size = c_size_t()
+        try:
+            if self.fmi2GetFMUstate(c, ctypes.byref(state)) != OK or (
+                self.fmi2SerializedFMUstateSize(c, state, ctypes.byref(size)) != OK
+            ):
+                raise RuntimeError(f"getting the state failed: {self.log[-2:]}")
+            buf = ctypes.create_string_buffer(size.value)
+            if self.fmi2SerializeFMUstate(c, state, buf, size.value) != OK:
+                raise RuntimeError(f"serializing the state failed: {self.log[-2:]}")
+        finally:
+            self.fmi2FreeFMUstate(c, ctypes.byref(state))
+        return buf.raw
+
+    def set_state_bytes(self, c: int, blob: bytes) -> None:
+        """Deserializes `blob` and sets it as the instance's state (raises if a call fails)."""
+        state = c_void_p()
+        buf = (c_char * len(blob)).from_buffer_copy(blob)
+        try:
+            if self.fmi2DeSerializeFMUstate(c, buf, len(blob), ctypes.byref(state)) != OK or (
+                self.fmi2SetFMUstate(c, state) != OK
+            ):
+                raise RuntimeError(f"setting the state failed: {self.log[-2:]}")
+        finally:
+            self.fmi2FreeFMUstate(c, ctypes.byref(state))
+
     def drive(
         self,
         c: int,
@@ -268,15 +327,16 @@ class Fmi2:
         if state == "instantiated":
             return
         if state == "error":
-            ok(self.set_reals(c, variables, {**UNSTABLE, "v0": UNSTABLE_V0}), "fmi2SetReal")
+            ok(self.set_reals(c, variables, {"v0": MARKER_V0}), "fmi2SetReal")
         ok(self.fmi2SetupExperiment(c, 0, 0.0, start_time, 0, 0.0), "fmi2SetupExperiment")
         ok(self.fmi2EnterInitializationMode(c), "fmi2EnterInitializationMode")
         if state == "initializationMode":
             return
         ok(self.fmi2ExitInitializationMode(c), "fmi2ExitInitializationMode")
         if state == "error":
-            if self.fmi2DoStep(c, start_time, DIVERGING_STEP, 1) != ERROR:
-                raise RuntimeError(f"the unstable set did not diverge within {DIVERGING_STEP} s")
+            self.set_state_bytes(c, poisoned(self.state_bytes(c)))
+            if self.fmi2DoStep(c, start_time, 0.01, 1) != ERROR:
+                raise RuntimeError("the state with vx = 1e300 did not give a non-finite step")
             return
         ok(self.fmi2DoStep(c, start_time, 0.01, 1), "fmi2DoStep")
         if state == "terminated":

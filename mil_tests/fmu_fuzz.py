@@ -29,19 +29,18 @@ from pathlib import Path
 from fmi2_ctypes import (
     CO_SIMULATION,
     DISCARD,
-    DIVERGING_STEP,
     ERROR,
     INCONSISTENT,
     LAST_SUCCESSFUL_TIME,
     LEGAL,
+    MARKER_V0,
     OK,
     STATES,
     TERMINATED_KIND,
-    UNSTABLE,
-    UNSTABLE_V0,
     Fmi2,
     Variable,
     doubles,
+    poisoned,
     read_variables,
     uints,
 )
@@ -96,11 +95,12 @@ def raw(text: str) -> bytes:
 
 def profiles(variables: dict[str, Variable]) -> dict[str, dict[str, float]]:
     """Parameter sets the fuzzer switches between, each over the same keys."""
-    keys = sorted(set(UNSTABLE) | set(INCONSISTENT) | {"v0"})
+    keys = sorted(set(INCONSISTENT) | {"v0"})
     default = {k: variables[k].start for k in keys}
     return {
         "default": default,
-        "unstable": {**default, **UNSTABLE, "v0": UNSTABLE_V0},
+        # the parameters of the poisoned state (see fmi2_ctypes.poisoned): it diverges
+        "unstable": {**default, "v0": MARKER_V0},
         "inconsistent": {**default, **INCONSISTENT},
     }
 
@@ -110,7 +110,8 @@ class Fuzzer:
 
     def __init__(self, fmi: Fmi2, variables: dict[str, Variable], seed: int):
         self.fmi = fmi
-        self.vars = list(variables.values())
+        self.vars = [v for v in variables.values() if v.type == "Real"]
+        self.booleans = [v for v in variables.values() if v.type == "Boolean"]
         self.by_name = variables
         self.profiles = profiles(variables)
         self.rng = random.Random(seed)
@@ -118,6 +119,7 @@ class Fuzzer:
         self.instances: list[Live] = []
         self.snaps: list[Snap] = []
         self.blobs: list[tuple[bytes, Ref]] = []
+        self.poison = self.poisoned_blob()
         self.serial_size: int | None = None
         self.env_counter = 0
         self.calls = 0
@@ -128,6 +130,20 @@ class Fuzzer:
         self.mismatches = 0
         self.examples: list[str] = []
         self.digest = hashlib.sha256()
+
+    def poisoned_blob(self) -> tuple[bytes, Ref]:
+        """A serialized step-complete state at t = 0 whose next legal step diverges."""
+        c = self.fmi.instantiate(b"poison")
+        try:
+            assert self.fmi.set_reals(c, self.by_name, {"v0": MARKER_V0}) == OK
+            assert self.fmi.fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0) == OK
+            assert self.fmi.fmi2EnterInitializationMode(c) == OK
+            assert self.fmi.fmi2ExitInitializationMode(c) == OK
+            blob = poisoned(self.fmi.state_bytes(c))
+        finally:
+            self.fmi.fmi2FreeInstance(c)
+            self.fmi.log = []
+        return blob, Ref(state="stepComplete", profile="unstable")
 
     # ---- bookkeeping ----
 
@@ -241,8 +257,7 @@ class Fuzzer:
             elif v.name in DYNAMIC_PARAMETERS:
                 values.append(self.rng.uniform(v.min, v.max))
             elif v.name == "v0":
-                low = 1.0 if inst.ref.profile == "unstable" else 0.0
-                values.append(self.rng.uniform(low, v.max))
+                values.append(self.rng.uniform(0.0, v.max))
             else:
                 values.append(params.get(v.name, v.start))
             if v.causality == "parameter" and inst.ref.state == "stepComplete":
@@ -258,7 +273,9 @@ class Fuzzer:
         return uints(vrs), all(vr in known for vr in vrs)
 
     def some_vr(self) -> int:
-        return self.pick(self.vars).vr if self.chance(0.8) else self.pick(UNKNOWN_VRS)
+        if self.chance(0.8):
+            return self.pick(self.vars).vr
+        return self.pick(UNKNOWN_VRS + tuple(b.vr for b in self.booleans))  # not Real
 
     # ---- the calls ----
 
@@ -329,7 +346,7 @@ class Fuzzer:
 
     def do_SetReal(self, inst, fn, legal):
         if self.chance(0.15):  # switch the whole parameter profile
-            target = self.pick(["default", "unstable", "unstable", "inconsistent"])
+            target = self.pick(["default", "default", "inconsistent"])
             items = self.profiles[target]
             vrs = [self.by_name[k].vr for k in items]
             values, good = list(items.values()), inst.ref.state != "stepComplete"
@@ -361,7 +378,24 @@ class Fuzzer:
     def do_GetInteger(self, inst, fn, legal):
         self.no_such_type(inst, fn, legal, c_int)
 
-    do_SetInteger = do_GetBoolean = do_SetBoolean = do_GetInteger
+    do_SetInteger = do_GetInteger
+
+    def do_GetBoolean(self, inst, fn, legal):
+        """The Boolean parameters (abs_enabled), other value references, NULL arrays."""
+        n = self.pick([0, 1, 1, 2])
+        picks = [
+            self.pick(self.booleans).vr if self.chance(0.7) else self.some_vr() for _ in range(n)
+        ]
+        vrs = None if n > 0 and self.chance(0.1) else uints(picks)
+        values = None if n > 0 and self.chance(0.1) else (c_int * max(n, 1))(*([1] * n))
+        boolean = {b.vr for b in self.booleans}
+        good = n == 0 or (vrs is not None and values is not None and set(picks) <= boolean)
+        if fn == "fmi2SetBoolean" and n > 0 and inst.ref.state == "stepComplete":
+            good = False  # the Booleans are parameters: fixed after initialization
+        status = getattr(self.fmi, fn)(inst.handle, vrs, n, values)
+        self.record(fn, inst, OK if legal and good else ERROR, status, self.kind(legal and good))
+
+    do_SetBoolean = do_GetBoolean
 
     def do_GetString(self, inst, fn, legal):
         self.no_such_type(inst, fn, legal, c_char_p)
@@ -441,7 +475,7 @@ class Fuzzer:
     def do_DeSerializeFMUstate(self, inst, fn, legal):
         if not self.blobs:
             return self.do_SerializeFMUstate(inst, "fmi2SerializeFMUstate", legal)
-        blob, ref = self.pick(self.blobs)
+        blob, ref = self.poison if self.chance(0.3) else self.pick(self.blobs)
         data, good = bytearray(blob), True
         r = self.rng.randrange(8)
         if r == 0:
@@ -491,7 +525,7 @@ class Fuzzer:
         t = ref.t
         unstable = ref.profile == "unstable"
         if self.chance(0.75):
-            h = DIVERGING_STEP if unstable else self.pick(GOOD_STEPS)
+            h = self.pick(GOOD_STEPS)
         else:
             h = self.pick(BAD_STEPS)
         point = t if self.chance(0.8) else self.pick([t + 1.0, t - 0.5, ref.start, math.nan, 0.0])
@@ -503,6 +537,10 @@ class Fuzzer:
             and not (ref.stop is not None and t + h > ref.stop + slack)
         )
         status = self.fmi.fmi2DoStep(inst.handle, point, h, self.rng.randrange(2))
+        if legal and math.isfinite(h) and h > INTERNAL_STEP_LIMIT:
+            # too long: fmi2Discard, nothing computed (checked before the point and stop time)
+            self.record(fn, inst, DISCARD, status, "discarded", f"{point} {h}")
+            return
         legal = legal and good
         if legal and unstable:  # a legal step whose solution diverges: the error state
             self.record(fn, inst, ERROR, status, "diverged", f"{point} {h}")

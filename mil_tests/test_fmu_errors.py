@@ -110,7 +110,7 @@ def test_negative_mass_is_refused_at_initialization(raw, fmu_path):
     assert any("mass" in m for m in raw.messages)
     # Each value in range, but inconsistent: the check at initialization refuses it.
     raw.messages.clear()
-    assert raw.set(mass=150.0) == 0
+    assert raw.set(mass=400.0, unsprung_mass_front=100.0) == 0
     assert raw.init() == ERROR
     assert any("mass" in m for m in raw.messages)
     with pytest.raises(UserError, match="mass"):

@@ -73,10 +73,14 @@ def test_description_and_header_come_from_one_table(fmu_path):
         row = table[name]
         assert v.valueReference == int(row["vr"]), name
         assert v.causality == row["causality"], name
-        assert v.unit == row["unit"] and v.unit, name
+        assert v.type == row["type"], name
+        if v.type == "Real":  # FMI 2.0: a Boolean has no unit
+            assert v.unit == row["unit"] and v.unit, name
         assert v.description == row["description"] and v.description, name
-        if v.causality != "output":
+        if v.causality != "output" and v.type == "Real":
             assert float(v.start) == float(row["start"]), name
+        elif v.causality != "output":
+            assert v.start == {"1": "true", "0": "false"}[row["start"]], name
     with zipfile.ZipFile(fmu_path) as archive:
         header = archive.read("sources/vm_variables.h").decode()
         names = archive.namelist()

@@ -329,18 +329,33 @@ def test_a_step_past_the_stop_time_is_an_error(fmu):
     fmi.fmi2FreeInstance(free)
 
 
+def _discarded(fmi: Fmi2, c: int, h: float) -> None:
+    """fmi2Discard (FMI 2.0 sec. 4.2.3: the master may retry with a smaller step), logged in
+    logStatusDiscard, and nothing computed: the last successful time stays where it was."""
+    before = _last_time(fmi, c)
+    start = len(fmi.log)
+    assert fmi.fmi2DoStep(c, before, h, 1) == DISCARD, h
+    assert [m[3] for m in fmi.log[start:] if "internal steps" in m[4]] == ["logStatusDiscard"]
+    assert _last_time(fmi, c) == before
+
+
 @pytest.mark.req("FMU-017")
-def test_a_step_of_more_than_a_million_internal_steps_is_refused(fmu):
+def test_a_step_of_more_than_a_million_internal_steps_is_discarded(fmu):
     fmi, _ = fmu
     c = _initialized(fmu)
-    for h in (1000.5, 1e300, math.inf):
+    assert fmi.fmi2SetDebugLogging(c, 1, 0, None) == OK
+    for h in (1000.5, 1e300):
+        _discarded(fmi, c, h)
+    for h in (0.0, -0.01, math.nan, math.inf):
         _refused(fmi, c, 0.0, h, "communicationStepSize")
-    for h in (0.0, -0.01, math.nan):
-        _refused(fmi, c, 0.0, h, "communicationStepSize")
-    assert fmi.fmi2DoStep(c, 0.0, STEP, 1) == OK
+    # The importer retries the same interval in shorter steps on the same instance.
+    assert fmi.fmi2DoStep(c, 0.0, 500.0, 1) == OK
+    assert fmi.fmi2DoStep(c, 500.0, 500.5, 1) == OK
+    assert _last_time(fmi, c) == 1000.5
     fmi.fmi2FreeInstance(c)
     fine = _initialized(fmu, internal_step=1e-4)  # the limit follows the internal step
-    _refused(fmi, fine, 0.0, 100.5, "internal steps")
+    assert fmi.fmi2SetDebugLogging(fine, 1, 0, None) == OK
+    _discarded(fmi, fine, 100.5)
     assert fmi.fmi2DoStep(fine, 0.0, STEP, 1) == OK
     fmi.fmi2FreeInstance(fine)
 

@@ -1,4 +1,5 @@
-"""Builds the plant FMU on demand into a content-addressed cache, safely across processes.
+"""Builds the plant FMUs (FMI 2.0 and FMI 3.0 from one model) on demand into a content-addressed
+cache, safely across processes.
 
 The cache key is a hash of every file under `fmu_src/` plus the fmpy version (whose FMI headers
 the build uses), so an edited source gives a new build and an unchanged tree reuses the old one.
@@ -35,12 +36,21 @@ class FmuBuildError(UserError):
 
 @dataclass(frozen=True)
 class FmuBuild:
-    """The products of one build: the FMU, its extracted folder and the C benchmark program."""
+    """The products of one build: the FMI 2.0 FMU and its extracted folder, the FMI 3.0 FMU of
+    the same model and variable table and its extracted folder, and the C benchmark program."""
 
     hash: str
     fmu: Path
     unzipped: Path
     bench: Path
+    fmu3: Path
+    unzipped3: Path
+
+    def fmu_of(self, fmi: int) -> Path:
+        """The FMU of FMI version `fmi` (2 or 3)."""
+        if fmi not in (2, 3):
+            raise UserError(f"--fmi {fmi}: the plant FMU exists for FMI 2 and 3 only")
+        return self.fmu if fmi == 2 else self.fmu3
 
 
 def fmi_headers_dir() -> Path:
@@ -77,6 +87,8 @@ def ensure_build(source_dir: Path = SOURCE_DIR) -> FmuBuild:
         fmu=target / f"{MODEL_IDENTIFIER}.fmu",
         unzipped=target / MODEL_IDENTIFIER,
         bench=target / "vm_bench",
+        fmu3=target / f"{MODEL_IDENTIFIER}-fmi3.fmu",
+        unzipped3=target / f"{MODEL_IDENTIFIER}-fmi3",
     )
     build_once(target, lambda work: _build(source_dir, work, build))
     return build
@@ -104,9 +116,9 @@ def build_once(target: Path, make: Callable[[Path], None]) -> None:
         (target / _DONE).write_text(target.name + "\n")
 
 
-def ensure_fmu() -> Path:
-    """Path to the plant FMU of the current sources (built on demand)."""
-    return ensure_build().fmu
+def ensure_fmu(fmi: int = 2) -> Path:
+    """Path to the plant FMU (FMI version `fmi`) of the current sources (built on demand)."""
+    return ensure_build().fmu_of(fmi)
 
 
 def _run(command: list[str], what: str) -> None:
@@ -155,6 +167,8 @@ def cmake_build(
 def _build(source_dir: Path, work: Path, build: FmuBuild) -> None:
     cmake_build(source_dir, work, what="the FMU")
     shutil.copy2(work / f"{MODEL_IDENTIFIER}.fmu", build.fmu)
+    shutil.copy2(work / f"{MODEL_IDENTIFIER}-fmi3.fmu", build.fmu3)
     shutil.copy2(work / "vm_bench", build.bench)
-    with zipfile.ZipFile(build.fmu) as archive:
-        archive.extractall(build.unzipped)
+    for fmu, folder in ((build.fmu, build.unzipped), (build.fmu3, build.unzipped3)):
+        with zipfile.ZipFile(fmu) as archive:
+            archive.extractall(folder)

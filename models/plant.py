@@ -93,6 +93,16 @@ _INPUT_NAMES = ("steering_wheel_angle_cmd", "brake_decel_demand", "drive_torque"
     f"mu_{w}" for w in _WHEEL_SUFFIX
 )
 _POSE = ("x0", "y0", "yaw0", "v0")
+# The bench starts the plant at rest unless told otherwise (the FMU's own start of v0 is a
+# moving car, so that its default experiment shows motion).
+_BENCH_DEFAULTS = {"v0": 0.0}
+
+
+def _start_value(variable) -> float:
+    """A parameter's start value as a float (Booleans as 0.0 or 1.0)."""
+    if variable.type == "Boolean":
+        return 1.0 if variable.start in (True, "true", "1") else 0.0
+    return float(variable.start)
 
 
 @dataclass(frozen=True)
@@ -178,7 +188,9 @@ class Plant:
         self._param_vr = {
             n: v.valueReference for n, v in variables.items() if v.causality == "parameter"
         }
-        self._defaults = {n: float(variables[n].start) for n in self._param_vr}
+        self._booleans = frozenset(n for n in self._param_vr if variables[n].type == "Boolean")
+        self._defaults = {n: _start_value(variables[n]) for n in self._param_vr}
+        self._defaults.update(_BENCH_DEFAULTS)
         self._messages: deque[str] = deque(maxlen=20)
         self._fmu = FMU2Slave(
             guid=md.guid,
@@ -245,12 +257,22 @@ class Plant:
         applied.update(self._vehicle_set.parameters)
         applied.update(self._overrides)
         applied.update(self._pose)
-        names = list(applied)
+        for key in self._booleans:
+            if applied[key] not in (0.0, 1.0):
+                raise UserError(f"plant parameter {key} = {applied[key]:g} must be 0 or 1 (off/on)")
+        names = [n for n in applied if n not in self._booleans]
+        flags = sorted(self._booleans)
         vrs = (ctypes.c_uint * len(names))(*(self._param_vr[n] for n in names))
         vals = (ctypes.c_double * len(names))(*(applied[n] for n in names))
+        flag_vrs = (ctypes.c_uint * len(flags))(*(self._param_vr[n] for n in flags))
+        flag_vals = (ctypes.c_int * len(flags))(*(int(applied[n]) for n in flags))
         self._messages.clear()
         try:
             self._check(self._set_real(self._c, vrs, len(names), vals), "setting the parameters")
+            self._check(
+                self._fmu.fmi2SetBoolean(self._c, flag_vrs, len(flags), flag_vals),
+                "setting the parameters",
+            )
             self._check(self._fmu.fmi2SetupExperiment(self._c, 0, 0.0, 0.0, 0, 0.0), "setup")
             self._check(self._fmu.fmi2EnterInitializationMode(self._c), "initialization")
             self._check(self._fmu.fmi2ExitInitializationMode(self._c), "initialization")

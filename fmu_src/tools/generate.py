@@ -297,7 +297,7 @@ def build_description(sources: list[str], identifier: str = MODEL_IDENTIFIER) ->
         f"{files}\n"
         "    </SourceFileSet>\n"
         '    <Library name="m" external="true" description="The C math library (sin, cos,'
-        ' atan, sqrt, lround, ...): link with -lm where it is a library of its own (Linux,'
+        " atan, sqrt, lround, ...): link with -lm where it is a library of its own (Linux,"
         ' BSD); part of the C runtime on Windows and macOS"/>\n'
         "  </BuildConfiguration>\n"
         "</fmiBuildDescription>\n"
@@ -308,7 +308,7 @@ def sources_cmake(identifier: str, fmi: int, sources: list[str]) -> str:
     """A standalone CMakeLists.txt for the FMU's sources/ folder that links the math library."""
     headers = f"fmi{fmi}Functions.h"
     files = " ".join(sources)
-    return f"""# Standalone build of the {identifier} FMU (FMI {fmi}.0) binary from this sources/ folder:
+    return f"""# Standalone build of the {identifier} FMU (FMI {fmi}.0) binary from this folder:
 #   cmake -S sources -B build -DFMI_HEADERS_DIR=<folder with {headers}> && cmake --build build
 # (fmpy ships the headers in <site-packages>/fmpy/c-code). Links the C math library, which a
 # host that does not link it itself would otherwise be missing (undefined symbol: lround).
