@@ -29,7 +29,12 @@ def test_sedan_geometry_matches_the_controller_description(fmu_path):
 @pytest.mark.req("PLT-013")
 def test_sedan_file_equals_the_fmu_start_values(fmu_path):
     md = read_model_description(str(fmu_path))
-    starts = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
+    flags = {"true": 1.0, "false": 0.0}  # abs_enabled is a Boolean (issue 17)
+    starts = {
+        v.name: flags[v.start] if v.type == "Boolean" else float(v.start)
+        for v in md.modelVariables
+        if v.causality == "parameter"
+    }
     sedan = load_vehicle("sedan").parameters
     pose = {"x0", "y0", "yaw0", "v0"}
     assert set(sedan) == set(starts) - pose
