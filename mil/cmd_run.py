@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from mil.scenario import builtin_names, load_scenario, parse_set
@@ -37,6 +38,8 @@ def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario, parse_set(args.set))
     out = make_out_dir(Path(args.out) if args.out else Path("results") / scenario.name)
     result = run_scenario(scenario, profile=args.profile, out_dir=out, plots=not args.no_plots)
+    for note in result.notes:
+        print(f"mil: note: {note}", file=sys.stderr)
     if args.json:
         print(json.dumps(result.kpis))
     else:

@@ -28,6 +28,7 @@ class RunResult:
     out_dir: Path | None = None
     files: tuple[Path, ...] = ()
     cpu_time: float = 0.0  # s of this process's CPU over the loop (beside kpis["wall_time"])
+    notes: tuple[str, ...] = ()  # what a user's plant FMU lacks (see models.mapped_plant)
 
     @property
     def timeseries(self) -> dict[str, np.ndarray]:
@@ -76,11 +77,19 @@ def run_scenario(
     """Run `scenario` in closed loop on the plant FMU with the controller of `profile`.
 
     `plant` lets a caller (a campaign worker) reuse one Plant instance: it is reset to the
-    scenario's start here. With `out_dir` the run's files (and with `plots`, its figures) are
-    written there (see `mil.results`).
+    scenario's start here. A scenario (or its vehicle file) with a `[plant]` table runs on that
+    FMU instead (a given `plant` is used only if it is that FMU). With `out_dir` the run's files
+    (and with `plots`, its figures) are written there (see `mil.results`).
     """
     from models.plant import Plant, PlantInputs
 
+    spec = plant_spec(scenario)
+    if spec is not None and getattr(plant, "spec", None) != spec:
+        from models.mapped_plant import MappedPlant
+
+        plant = MappedPlant(spec, vehicle=scenario.ego.vehicle)
+    elif spec is None and getattr(plant, "spec", None) is not None:
+        plant = None
     if plant is None:
         from models.fmu_build import ensure_fmu
 
@@ -97,7 +106,18 @@ def run_scenario(
     files: list[Path] = []
     if out_dir is not None:
         files = save_run(out_dir, scenario, kpis, rec, geometry, plots)
-    return RunResult(scenario, kpis, rec, geometry, out_dir, tuple(files), cpu)
+    notes = tuple(getattr(plant, "notes", ()))
+    return RunResult(scenario, kpis, rec, geometry, out_dir, tuple(files), cpu, notes)
+
+
+def plant_spec(scenario: Scenario) -> Any:
+    """The user's plant FMU of a scenario: its own `[plant]`, else its vehicle file's, else
+    None (the built-in plant)."""
+    if scenario.plant is not None:
+        return scenario.plant
+    from models.vehicle_params import load_vehicle
+
+    return load_vehicle(scenario.ego.vehicle).plant
 
 
 def save_run(

@@ -4,6 +4,8 @@ A scenario is a built-in name (`mil/scenarios/<name>.toml`) or a file. Overrides
 TOML by dotted path before validation (`ego.speed`, `road.friction`, `sensor.noise_position`,
 actors by name: `actor.lead.x`, `actor.lead.event.0.when.gap`), so an override is validated like
 the file itself. Every problem is one `UserError` naming the file, the key and the reason.
+An optional `[plant]` table (see `models.plant_map`) puts the user's own plant FMU in the loop,
+and `ego.vehicle` may name a vehicle file (`.toml`, relative to the scenario file).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import tomli_w
 from mil.errors import UserError
 from models.actors import ACTOR_TYPES, ActorEvent, ActorSpec, Trigger, half_extent_x
 from models.driver import DriverAction, DriverSpec
+from models.plant_map import PlantSpec, parse_plant_table, plant_to_dict
 from models.road import FrictionZone, RoadSpec
 from models.sensor import SensorSpec
 from models.vehicle_params import available_vehicles
@@ -64,6 +67,7 @@ class Scenario:
     driver: DriverSpec | None = None
     scenery: tuple[Scenery, ...] = ()
     primary: str | None = None  # the actor `final_gap` and the driver's gap refer to
+    plant: PlantSpec | None = None  # the user's own plant FMU ([plant]); None: the built-in one
     source: str = field(default="", compare=False)
 
     def actor(self, name: str) -> ActorSpec:
@@ -110,7 +114,7 @@ def load_scenario(source: str | Path, overrides: Mapping[str, object] | None = N
         raise UserError(f"{where}: cannot be read: {exc}") from None
     if overrides:
         raw = apply_overrides(raw, overrides)
-    return scenario_from_dict(raw, where)
+    return scenario_from_dict(raw, where, path.parent)
 
 
 def parse_set(items: Iterable[str]) -> dict[str, object]:
@@ -292,8 +296,12 @@ def _kind(v: Any) -> str:
     return type(v).__name__
 
 
-def scenario_from_dict(raw: Mapping[str, Any], where: str) -> Scenario:
-    """Validate a parsed scenario document; `where` names it in error messages."""
+def scenario_from_dict(
+    raw: Mapping[str, Any], where: str, base_dir: Path | None = None
+) -> Scenario:
+    """Validate a parsed scenario document; `where` names it in error messages, `base_dir`
+    (default: the folder of `where`) anchors its relative paths."""
+    base = base_dir if base_dir is not None else Path(where).parent
     c = _Checker(where)
     top = c.table(
         dict(raw),
@@ -310,6 +318,7 @@ def scenario_from_dict(raw: Mapping[str, Any], where: str) -> Scenario:
             "sensor",
             "driver",
             "scenery",
+            "plant",
         ],
     )
     c.integer(top, "format", "", FORMAT, FORMAT, FORMAT)
@@ -320,7 +329,7 @@ def scenario_from_dict(raw: Mapping[str, Any], where: str) -> Scenario:
     road = _road(c, top.get("road", {}))
     if "ego" not in top:
         raise c.fail("ego", "missing (required table [ego] with at least speed)")
-    ego = _ego(c, top["ego"], road)
+    ego = _ego(c, top["ego"], road, base)
     actors = _actors(c, top, duration)
     primary = c.string(top, "primary", "", None)
     if primary is not None and primary not in {a.name for a in actors}:
@@ -336,6 +345,7 @@ def scenario_from_dict(raw: Mapping[str, Any], where: str) -> Scenario:
         driver=_driver(c, top["driver"]) if "driver" in top else None,
         scenery=_scenery(c, top),
         primary=primary,
+        plant=parse_plant_table(top["plant"], where, base) if "plant" in top else None,
         source=where,
     )
 
@@ -366,10 +376,15 @@ def _road(c: _Checker, value: Any) -> RoadSpec:
     )
 
 
-def _ego(c: _Checker, value: Any, road: RoadSpec) -> EgoSpec:
+def _ego(c: _Checker, value: Any, road: RoadSpec, base: Path) -> EgoSpec:
     tbl = c.table(value, "ego", ["speed", "vehicle", "y"])
     vehicle = c.string(tbl, "vehicle", "ego", "sedan")
-    if vehicle not in available_vehicles():
+    if vehicle.endswith(".toml"):
+        path = (base / vehicle).resolve()
+        if not path.is_file():
+            raise c.fail("ego.vehicle", f"no such vehicle file {path}")
+        vehicle = str(path)
+    elif vehicle not in available_vehicles():
         shipped = ", ".join(available_vehicles())
         raise c.fail("ego.vehicle", f"unknown vehicle {vehicle!r} (shipped: {shipped})")
     y = c.number(tbl, "y", "ego", 0.0, lo=road.y_right, hi=road.y_left, hint="off the road")
@@ -586,6 +601,8 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         actors.append(d)
     if actors:
         doc["actor"] = actors
+    if s.plant is not None:
+        doc["plant"] = plant_to_dict(s.plant)
     if s.scenery:
         doc["scenery"] = [
             {

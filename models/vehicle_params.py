@@ -2,7 +2,9 @@
 
 A file holds `name`, `description`, `source` (where the numbers come from) and a `[parameters]`
 table whose keys are FMU parameter names (see `fmu_src/variables.csv`) with numeric values.
-Parameters a file leaves out keep the FMU's start values (the default sedan's).
+Parameters a file leaves out keep the FMU's start values (the default sedan's). A `[plant]`
+table (see `models.plant_map`) puts the user's own FMU in the loop for this vehicle; its
+`[parameters]` then reach that FMU only where `[plant.map]` names them.
 """
 
 from __future__ import annotations
@@ -14,9 +16,10 @@ from pathlib import Path
 from types import MappingProxyType
 
 from mil.errors import UserError
+from models.plant_map import PlantSpec, parse_plant_table
 
 VEHICLE_DIR = Path(__file__).resolve().parent / "vehicles"
-_TOP_KEYS = {"name", "description", "source", "parameters"}
+_TOP_KEYS = {"name", "description", "source", "parameters", "plant"}
 
 
 @dataclass(frozen=True)
@@ -28,6 +31,7 @@ class VehicleSet:
     source: str
     path: Path
     parameters: Mapping[str, float] = field(default_factory=dict)
+    plant: PlantSpec | None = None  # the user's own plant FMU, if the file names one
 
 
 def available_vehicles() -> list[str]:
@@ -67,4 +71,5 @@ def load_vehicle(name_or_path: str | Path) -> VehicleSet:
         source=data.get("source", ""),
         path=path,
         parameters=MappingProxyType(values),
+        plant=parse_plant_table(data["plant"], str(path), path.parent) if "plant" in data else None,
     )
