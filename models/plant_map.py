@@ -209,8 +209,8 @@ def parse_plant_table(value: Any, where: str, base_dir: Path) -> PlantSpec:
     problems = check_plant(md, raw_map, raw_start)
     if problems:
         raise UserError("\n".join(f"{where}: {p}" for p in problems))
-    signals = tuple((k, _entry(v, k, [])) for k, v in raw_map.items())
-    start = tuple((k, v if isinstance(v, bool) else float(v)) for k, v in raw_start.items())
+    signals = tuple(sorted((k, _entry(v, k, [])) for k, v in raw_map.items()))
+    start = tuple(sorted((k, v if isinstance(v, bool) else float(v)) for k, v in raw_start.items()))
     return PlantSpec(fmu, signals, start, md.fmiVersion, where)  # type: ignore[arg-type]
 
 
