@@ -1,13 +1,16 @@
-"""`mil fmu build|info|validate`: the plant FMU (built on demand from fmu_src/)."""
+"""`mil fmu build|info|validate|ssp`: the plant FMU (built on demand from fmu_src/), and the
+bench's system around it as an SSP 1.0 package."""
 
 from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
+from mil.scenario import load_scenario, parse_set
 from models.fmu_build import ensure_build
 
 
@@ -62,6 +65,17 @@ def _validate(args: argparse.Namespace) -> int:
     return 1 if problems else 0
 
 
+def _ssp(args: argparse.Namespace) -> int:
+    from mil.ssp import write_ssp
+
+    package = write_ssp(load_scenario(args.scenario, parse_set(args.set)), Path(args.out))
+    if args.json:
+        print(json.dumps({"ssp": str(package.path), "fmu": str(package.fmu)}))
+    else:
+        print(package.path)
+    return 0
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("fmu", help="build, describe or validate the plant FMU")
     sub = p.add_subparsers(dest="fmu_command", required=True)
@@ -73,3 +87,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         q = sub.add_parser(name, help=text)
         q.add_argument("--json", action="store_true", help="print one JSON object")
         q.set_defaults(func=func)
+    q = sub.add_parser("ssp", help="write the scenario's plant and connections as an SSP 1.0 file")
+    q.add_argument("scenario", metavar="SCENARIO", help="built-in name or scenario file")
+    q.add_argument("--out", required=True, metavar="FILE.ssp", help="the package to write")
+    q.add_argument(
+        "--set", action="append", default=[], metavar="K=V", help="override a scenario value"
+    )
+    q.add_argument("--json", action="store_true", help="print one JSON object")
+    q.set_defaults(func=_ssp)
