@@ -23,7 +23,7 @@ from test_fmu_ecos import _import_ecospy
 
 from mil.cli import main
 from mil.runner import RunResult, run_scenario
-from mil.scenario import load_scenario
+from mil.scenario import BUILTIN_DIR, load_scenario
 from mil.ssp import CONNECTIONS, MB
 
 SCENARIO = "front-car-brake-high"
@@ -137,49 +137,54 @@ def _recorded_inputs(bench: RunResult) -> dict[str, np.ndarray]:
     }
 
 
-def _compared(bench: RunResult, package: Path) -> list[tuple[str, str]]:
+def _compared(bench: RunResult, package: Path) -> list[tuple[str, str, float]]:
     """(recorded channel, plant variable) of every plant output the bench records."""
-    links = {s: v for d, s, v, _ in _connections(package) if d == "out"}
+    links = {s: (v, f) for d, s, v, f in _connections(package) if d == "out"}
     recorded = set(bench.timeseries) & set(links)
     assert {"x", "y", "yaw", "vx", "vy", "yaw_rate", "side_slip", "roll", "fz_fl"} <= recorded
     assert len(recorded) >= 43  # 11 ego-state channels, 4 body and brake, 7 x 4 per wheel
-    return sorted((c, links[c]) for c in recorded)
+    return sorted((c, *links[c]) for c in recorded)
 
 
 def _check(bench: RunResult, rows: dict[int, list[float]], compared, engine: str) -> None:
+    """Each engine's plant outputs (FMU units, divided by their factor) against the bench's."""
     d = bench.timeseries
     n = len(d["t"])
     assert d["t"][-1] == pytest.approx(load_scenario(SCENARIO).duration)  # no early stop
     assert np.abs(d["ay"]).max() > 2.0 and np.abs(d["yaw_rate"]).max() > 0.1  # it steers
     worst = (0.0, "", 0)
     for k, row in rows.items():
-        for (channel, _), value in zip(compared, row, strict=True):
-            err = abs(value - d[channel][k])
+        for (channel, _, factor), value in zip(compared, row, strict=True):
+            err = abs(value / factor - d[channel][k])
             if err > worst[0]:
                 worst = (err, channel, k)
     assert len(rows) >= n - 1
     assert worst[0] <= 1e-9, f"{engine}: {worst[1]} differs by {worst[0]:.3g} at row {worst[2]}"
 
 
-@pytest.mark.req("BYO-005")
-def test_ecos_runs_the_package_from_the_recorded_inputs(bench, package):
+def run_ecos(bench: RunResult, package: Path, parameter_set: str) -> dict[int, list[float]]:
+    """Ecos on the package, fed the bench's recorded inputs through the package's connections."""
     ecospy = _import_ecospy()
     inputs = _recorded_inputs(bench)
     links = [(s, v, f) for d, s, v, f in _connections(package) if d == "in"]
     compared = _compared(bench, package)
-    h = 0.01
     n = len(bench.timeseries["t"])
     rows: dict[int, list[float]] = {}
-    with ecospy.EcosSimulation(step_size=h, ssp_path=str(package)) as sim:
-        assert sim.init(0.0, "sedan"), ecospy.EcosLib.get_last_error()
-        rows[0] = [sim.get_real(f"plant::{v}") for _, v in compared]
+    with ecospy.EcosSimulation(step_size=0.01, ssp_path=str(package)) as sim:
+        assert sim.init(0.0, parameter_set), ecospy.EcosLib.get_last_error()
+        rows[0] = [sim.get_real(f"plant::{v}") for _, v, _ in compared]
         for k in range(n - 1):
             for signal, variable, factor in links:
                 sim.set_real(f"plant::{variable}", float(inputs[signal][k]) * factor)
             sim.step()
-            rows[k + 1] = [sim.get_real(f"plant::{v}") for _, v in compared]
+            rows[k + 1] = [sim.get_real(f"plant::{v}") for _, v, _ in compared]
         sim.terminate()
-    _check(bench, rows, compared, "Ecos")
+    return rows
+
+
+@pytest.mark.req("BYO-005")
+def test_ecos_runs_the_package_from_the_recorded_inputs(bench, package):
+    _check(bench, run_ecos(bench, package, "sedan"), _compared(bench, package), "Ecos")
 
 
 @pytest.mark.req("BYO-005")
@@ -198,7 +203,7 @@ def test_libcosim_runs_the_package_from_the_recorded_inputs(bench, package):
     manipulator = CosimManipulator.create_override()
     observer = CosimObserver.create_last_value()
     assert execution.add_manipulator(manipulator) and execution.add_observer(observer)
-    out_refs = [refs[v] for _, v in compared]
+    out_refs = [refs[v] for _, v, _ in compared]
     in_refs = [refs[v] for _, v, _ in links]
     rows: dict[int, list[float]] = {}
     for k in range(n - 1):
@@ -207,3 +212,32 @@ def test_libcosim_runs_the_package_from_the_recorded_inputs(bench, package):
         assert execution.step()
         rows[k + 1] = list(observer.last_real_values(index, out_refs))
     _check(bench, rows, compared, "libcosim")
+
+
+@pytest.mark.req("BYO-004", "BYO-005")
+def test_a_scenario_with_its_own_plant_packs_that_fmu_and_the_maps_factors(bench, tmp_path):
+    """The renamed FMU (steering in road-wheel angles, see renamed_fmu.py): the package carries
+    it, its names and factors, and Ecos on it reproduces the built-in plant's run."""
+    from renamed_fmu import build_renamed_fmu, plant_table
+
+    fmu = build_renamed_fmu(tmp_path).fmu
+    scenario = tmp_path / "own.toml"
+    text = (BUILTIN_DIR / f"{SCENARIO}.toml").read_text(encoding="utf-8")
+    scenario.write_text(text + "\n" + plant_table(fmu), encoding="utf-8")
+    out = tmp_path / "own.ssp"
+    assert main(["fmu", "ssp", str(scenario), "--out", str(out)]) == 0
+    members = _members(out)
+    assert members["resources/VehiclePlant.fmu"] == fmu.read_bytes()
+    schema = etree.XMLSchema(file=str(SCHEMA_DIR / "SystemStructureDescription.xsd"))
+    assert schema.validate(etree.fromstring(members["SystemStructure.ssd"])), schema.error_log
+    links = {s: (v, f) for _, s, v, f in _connections(out)}
+    assert links["steering_wheel_angle_cmd"] == ("veh_SteeringWheelAngleCmd", 1.0 / 16.0)
+    assert links["vx"] == ("veh_Vx", 1.0)
+    ssv = ET.fromstring(members["resources/sedan.ssv"])
+    values = {
+        p.get("name"): float(p.find("ssv:Real", NS).get("value"))
+        for p in ssv.findall("ssv:Parameters/ssv:Parameter", NS)
+    }
+    assert values["veh_V0"] == 25.0 and values["veh_SteeringRatio"] == 1.0
+    assert values["veh_Mass"] == SEDAN["mass"]
+    _check(bench, run_ecos(bench, out, "sedan"), _compared(bench, out), "Ecos, renamed FMU")
