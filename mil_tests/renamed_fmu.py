@@ -69,3 +69,41 @@ def plant_table(fmu: Path, drop: tuple[str, ...] = ()) -> str:
             lines.append(f'{name} = "{renamed(name)}"')
     lines += ["", "[plant.start]", f"{renamed('steering_ratio')} = 1.0", ""]
     return "\n".join(lines)
+
+
+# A right-positive lateral convention (y, yaw and every lateral quantity the other way round,
+# as in SAE J670's y-right axes): the FMU's left wheels are then the bench's right ones.
+LATERAL = (
+    "steering_wheel_angle_cmd",
+    "y",
+    "yaw",
+    "vy",
+    "yaw_rate",
+    "ay",
+    "road_wheel_angle",
+    "steering_wheel_angle",
+    "side_slip",
+    "roll",
+    "roll_rate",
+    "y0",
+    "yaw0",
+) + tuple(f"{g}_{w}" for g in ("slip_angle", "fy") for w in ("fl", "fr", "rl", "rr"))
+_SWAP = {"fl": "fr", "fr": "fl", "rl": "rr", "rr": "rl"}
+
+
+def mirrored_plant_table(fmu: Path) -> str:
+    """The `[plant]` table that reads the renamed FMU as if it used y-right axes: the bench
+    then drives the mirror image of its own manoeuvre, which a symmetric car turns back into
+    the same run (up to the order of floating-point sums over the wheels)."""
+    factor = 1.0 / SEDAN_STEERING_RATIO
+    lines = ["[plant]", f'fmu = "{fmu}"', "", "[plant.map]"]
+    for name, _ in original_names():
+        if name in NOT_MAPPED:
+            continue
+        stem, _, wheel = name.rpartition("_")
+        target = f"{stem}_{_SWAP[wheel]}" if wheel in _SWAP else name
+        scale = factor if name in SCALED else 1.0
+        sign = -1 if name in LATERAL else 1
+        lines.append(f'{name} = {{ name = "{renamed(target)}", scale = {scale!r}, sign = {sign} }}')
+    lines += ["", "[plant.start]", f"{renamed('steering_ratio')} = 1.0", ""]
+    return "\n".join(lines)

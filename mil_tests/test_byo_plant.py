@@ -13,7 +13,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from renamed_fmu import SCALED, build_renamed_fmu, original_names, plant_table, renamed
+from renamed_fmu import (
+    SCALED,
+    build_renamed_fmu,
+    mirrored_plant_table,
+    original_names,
+    plant_table,
+    renamed,
+)
 
 from mil.cli import main
 from mil.errors import UserError
@@ -168,3 +175,22 @@ def test_a_scenario_as_run_names_its_plant_and_loads_back_equal(renamed_fmu, tmp
     again.write_text(scenario_to_toml(scenario), encoding="utf-8")
     assert load_scenario(again) == scenario
     assert renamed("steering_wheel_angle_cmd") in again.read_text()
+
+
+@pytest.mark.req("BYO-006")
+@pytest.mark.parametrize("name", ["front-car-brake-high", "oncoming"])
+def test_a_mirrored_sign_convention_gives_the_same_run(renamed_fmu, builtin_plant, tmp_path, name):
+    """The map reads the FMU as if its lateral axis pointed right (sign = -1 on y, yaw and every
+    lateral signal, left and right wheels swapped): the FMU then drives the mirror image of the
+    bench's manoeuvre, and a left-right symmetric car gives back the same run."""
+    scenario = load_scenario(scenario_file(tmp_path, name, mirrored_plant_table(renamed_fmu)))
+    m = scenario.plant.map
+    assert m["y"].factor == -1.0 and m["mu_fl"].variable == renamed("mu_fr")
+    result = run_scenario(scenario, plant=builtin_plant, plots=False)
+    reference = run_scenario(load_scenario(name), plant=builtin_plant, plots=False)
+    assert np.abs(reference.timeseries["y"]).max() > 0.4  # the car moves sideways
+    assert result.kpis["maneuver"] == reference.kpis["maneuver"] == "steer"
+    assert set(result.timeseries) == set(reference.timeseries)
+    for channel, values in reference.timeseries.items():
+        got = result.timeseries[channel]
+        assert np.allclose(got, values, rtol=0.0, atol=1e-9, equal_nan=True), channel
