@@ -1,11 +1,11 @@
 """A user's own plant FMU in the loop, through the checked map of its `[plant]` table.
 
 `MappedPlant` has the built-in `Plant`'s running interface (`outputs`, `step`, `reset`,
-`vehicle`, `vehicle_name`, `close`): inputs go to the FMU times their factor, outputs come back
-divided by it. Its outputs carry only the signals the map gives (side slip, when unmapped, is
-atan2(vy, vx)), so the loop records what there is; `notes` says what is missing. The vehicle
-set's parameters reach the FMU only where the map names them; the bench's footprint and axle
-positions always come from the vehicle set.
+`get_state`, `set_state`, `vehicle`, `vehicle_name`, `close`): inputs go to the FMU times their
+factor, outputs come back divided by it. Its outputs carry only the signals the map gives (side
+slip, when unmapped, is atan2(vy, vx)), so the loop records what there is; `notes` says what is
+missing. The vehicle set's parameters reach the FMU only where the map names them; the bench's
+footprint and axle positions always come from the vehicle set.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from fmpy.fmi2 import (
 )
 
 from mil.errors import UserError
-from models.plant import FmuError, PlantInputs, _unzipped_dir
+from models.plant import FmuError, PlantInputs, PlantState, _unzipped_dir
 from models.plant_map import (
     INPUTS,
     OPTIONAL_SCALARS,
@@ -168,6 +168,28 @@ class _Fmi:
     def do_step(self, t: float, h: float) -> None:
         self.fmu.doStep(t, h)
 
+    def get_state(self) -> bytes:
+        cs = self.md.coSimulation
+        if not (cs.canGetAndSetFMUstate and cs.canSerializeFMUstate):
+            raise FmuError(f"{self.md.modelName}: the FMU cannot get and serialize its state")
+        state = self.fmu.getFMUState()
+        try:
+            return (
+                self.fmu.serializeFMUState(state) if self.v3 else self.fmu.serializeFMUstate(state)
+            )
+        finally:
+            self.fmu.freeFMUState(state)
+
+    def set_state(self, data: bytes) -> None:
+        if self.v3:
+            state = self.fmu.deserializeFMUState(data)
+        else:
+            state = self.fmu.deSerializeFMUstate(data)
+        try:
+            self.fmu.setFMUState(state)
+        finally:
+            self.fmu.freeFMUState(state)
+
 
 class MappedPlant:
     """A user's plant FMU with the bench's running interface (see the module docstring)."""
@@ -299,6 +321,23 @@ class MappedPlant:
             self._vehicle_set = self._load(vehicle)
         self._start(parameters, dict(x0=x0, y0=y0, yaw0=yaw0, v0=v0))
         return self._outputs
+
+    def get_state(self) -> PlantState:
+        """Snapshot of the complete FMU state (serialized), where the FMU can give one."""
+        try:
+            data = self._fmi.get_state()
+        except FMICallException as exc:
+            raise self._fmi.failure("getting the FMU state", exc) from None
+        return PlantState(data=data, time=self._time, outputs=self._outputs)
+
+    def set_state(self, state: PlantState) -> None:
+        """Restores a snapshot taken from this or another instance of the same FMU."""
+        try:
+            self._fmi.set_state(state.data)
+        except FMICallException as exc:
+            raise self._fmi.failure("setting the FMU state", exc) from None
+        self._time = state.time
+        self._outputs = state.outputs
 
     def close(self) -> None:
         """Frees the instance (idempotent)."""
