@@ -121,7 +121,6 @@ class PlantSpec:
     fmu: Path
     signals: tuple[tuple[str, MappedSignal], ...]
     start: tuple[tuple[str, float | bool], ...] = ()
-    fmi_version: str = field(default="2.0", compare=False)
     where: str = field(default="", compare=False)
 
     @property
@@ -211,7 +210,7 @@ def parse_plant_table(value: Any, where: str, base_dir: Path) -> PlantSpec:
         raise UserError("\n".join(f"{where}: {p}" for p in problems))
     signals = tuple(sorted((k, _entry(v, k, [])) for k, v in raw_map.items()))
     start = tuple(sorted((k, v if isinstance(v, bool) else float(v)) for k, v in raw_start.items()))
-    return PlantSpec(fmu, signals, start, md.fmiVersion, where)  # type: ignore[arg-type]
+    return PlantSpec(fmu, signals, start, where)  # type: ignore[arg-type]
 
 
 def _describe(v: Any) -> str:
