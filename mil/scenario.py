@@ -27,7 +27,7 @@ from models.driver import DriverAction, DriverSpec
 from models.plant_map import PlantSpec, parse_plant_table, plant_to_dict
 from models.road import FrictionZone, RoadSpec
 from models.sensor import SensorSpec
-from models.vehicle_params import available_vehicles
+from models.vehicle_params import available_vehicles, load_vehicle
 
 BUILTIN_DIR = Path(__file__).parent / "scenarios"
 FORMAT = 1
@@ -384,6 +384,7 @@ def _ego(c: _Checker, value: Any, road: RoadSpec, base: Path) -> EgoSpec:
         if not path.is_file():
             raise c.fail("ego.vehicle", f"no such vehicle file {path}")
         vehicle = str(path)
+        load_vehicle(vehicle)  # its own problems (and its [plant] table's) name that file
     elif vehicle not in available_vehicles():
         shipped = ", ".join(available_vehicles())
         raise c.fail("ego.vehicle", f"unknown vehicle {vehicle!r} (shipped: {shipped})")

@@ -129,3 +129,15 @@ def test_a_state_snapshot_of_a_users_fmu_continues_bit_identically(renamed_build
     assert first == second
     assert first[-1].vx < 15.0 and abs(first[-1].yaw_rate) > 0.01  # it brakes and turns
     assert renamed("vx") in spec.map["vx"].variable
+
+
+@pytest.mark.req("BYO-002")
+def test_a_vehicle_files_plant_is_checked_when_the_scenario_loads(tmp_path, fmu):
+    vehicle = tmp_path / "my_car.toml"
+    vehicle.write_text(plant_table(fmu, drop=("x",)), encoding="utf-8")
+    scenario = tmp_path / "s.toml"
+    text = (BUILTIN_DIR / "stationary-high.toml").read_text(encoding="utf-8")
+    scenario.write_text(text.replace('"sedan"', '"my_car.toml"'), encoding="utf-8")
+    with pytest.raises(UserError) as info:
+        load_scenario(scenario)
+    assert str(info.value).startswith(f"{vehicle}: plant.map.x: missing")
