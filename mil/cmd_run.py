@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from mil.scenario import builtin_names, load_scenario, parse_set
@@ -43,6 +44,8 @@ def _run(args: argparse.Namespace) -> int:
         plots=not args.no_plots,
         reference=not args.no_reference,
     )
+    for note in result.notes:
+        print(f"mil: note: {note}", file=sys.stderr)
     if args.json:
         print(json.dumps(result.kpis))
     else:
