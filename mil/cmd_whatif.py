@@ -11,20 +11,18 @@ from mil.scenario import load_scenario, parse_set
 
 def _whatif(args: argparse.Namespace) -> int:
     from mil.results import make_out_dir, write_csv
-    from mil.runner import ego_geometry, make_controller
+    from mil.runner import make_controller, start_plant
     from mil.whatif.session import parse_branches, whatif
 
     scenario = load_scenario(args.scenario, parse_set(args.set))
     branches = parse_branches(args.branches)
     controller = make_controller(args.profile)
     out = make_out_dir(Path(args.out) if args.out else Path("results") / "whatif" / scenario.name)
-    from models.fmu_build import ensure_fmu
-    from models.plant import Plant
-
-    with Plant(ensure_fmu(), vehicle=scenario.ego.vehicle) as plant:
-        geometry = ego_geometry(plant.vehicle)
-        plant.reset(x0=-geometry.cg_to_front, y0=scenario.ego.y, yaw0=0.0, v0=scenario.ego.speed)
+    plant, geometry = start_plant(scenario)
+    try:
         w = whatif(scenario, plant, controller, geometry, args.at, branches)
+    finally:
+        plant.close()
     from mil.whatif.plot import topview
 
     topview(w, out)

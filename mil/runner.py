@@ -87,23 +87,9 @@ def run_scenario(
     `criticality` may ask for `ttb` and `tts`. With `out_dir` the run's files (and with
     `plots`, its figures) are written there (see `mil.results`).
     """
-    from models.plant import Plant, PlantInputs
+    from models.plant import PlantInputs
 
-    spec = plant_spec(scenario)
-    if spec is not None and getattr(plant, "spec", None) != spec:
-        from models.mapped_plant import MappedPlant
-
-        plant = MappedPlant(spec, vehicle=scenario.ego.vehicle)
-    elif spec is None and getattr(plant, "spec", None) is not None:
-        plant = None
-    if plant is None:
-        from models.fmu_build import ensure_fmu
-
-        plant = Plant(fmu_path or ensure_fmu(), vehicle=scenario.ego.vehicle)
-    if plant.vehicle_name != scenario.ego.vehicle:
-        plant.reset(vehicle=scenario.ego.vehicle)
-    geometry = ego_geometry(plant.vehicle)
-    plant.reset(x0=-geometry.cg_to_front, y0=scenario.ego.y, yaw0=0.0, v0=scenario.ego.speed)
+    plant, geometry = start_plant(scenario, fmu_path, plant)
     ctrl = controller if controller is not None else make_controller(profile)
     start, cpu_start = time.perf_counter(), time.process_time()
     bench = Loop(scenario, plant, PlantInputs, ctrl, geometry, loop or LoopConfig())
@@ -120,6 +106,31 @@ def run_scenario(
         files = save_run(out_dir, scenario, kpis, rec, geometry, plots)
     notes = tuple(getattr(plant, "notes", ()))
     return RunResult(scenario, kpis, rec, geometry, out_dir, tuple(files), cpu, notes)
+
+
+def start_plant(
+    scenario: Scenario, fmu_path: Path | None = None, plant: Any = None
+) -> tuple[Any, EgoGeometry]:
+    """The scenario's plant (its own `[plant]` FMU, else `plant` or the built-in one at
+    `fmu_path`), reset to the scenario's start, and the ego geometry it gives."""
+    from models.plant import Plant
+
+    spec = plant_spec(scenario)
+    if spec is not None and getattr(plant, "spec", None) != spec:
+        from models.mapped_plant import MappedPlant
+
+        plant = MappedPlant(spec, vehicle=scenario.ego.vehicle)
+    elif spec is None and getattr(plant, "spec", None) is not None:
+        plant = None
+    if plant is None:
+        from models.fmu_build import ensure_fmu
+
+        plant = Plant(fmu_path or ensure_fmu(), vehicle=scenario.ego.vehicle)
+    if plant.vehicle_name != scenario.ego.vehicle:
+        plant.reset(vehicle=scenario.ego.vehicle)
+    geometry = ego_geometry(plant.vehicle)
+    plant.reset(x0=-geometry.cg_to_front, y0=scenario.ego.y, yaw0=0.0, v0=scenario.ego.speed)
+    return plant, geometry
 
 
 def plant_spec(scenario: Scenario) -> Any:
