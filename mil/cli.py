@@ -12,6 +12,8 @@ import sys
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from mil.errors import UserError
+from mil.exit_codes import BAD_INPUT, INTERRUPTED
+from mil.interrupts import message
 
 # Each module defines register(subparsers) which adds its parser(s) with set_defaults(func=...).
 COMMANDS: tuple[str, ...] = (
@@ -36,12 +38,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    """Run one subcommand; exit codes as `mil.exit_codes` defines them (0, 1, 2, 130)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
     try:
+        args = build_parser().parse_args(argv)
+        args.argv = argv  # for the provenance record of what the command writes
         return int(args.func(args) or 0)
     except UserError as exc:
         print(f"mil: error: {exc}", file=sys.stderr)
-        return 2
+        return BAD_INPUT
+    except KeyboardInterrupt as exc:
+        print(message(exc), file=sys.stderr)
+        return INTERRUPTED
 
 
 if __name__ == "__main__":

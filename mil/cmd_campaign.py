@@ -11,6 +11,9 @@ from typing import Any
 from mil.campaign.case import FAULT_PATH, Case
 from mil.campaign.spec import Campaign, builtin_names, load_campaign
 from mil.errors import UserError
+from mil.exit_codes import add_no_fail, verdict
+from mil.interrupts import hint
+from mil.outputs import out_dir, out_file
 
 
 def make_job(campaign: Campaign) -> Any:
@@ -19,7 +22,7 @@ def make_job(campaign: Campaign) -> Any:
 
     if campaign.runner is not None:
         return FunctionJob(campaign.runner)
-    from models.fmu_build import ensure_fmu
+    from mil.fmu_notice import ensure_fmu
 
     return ScenarioJob.for_fmu(ensure_fmu())
 
@@ -55,7 +58,9 @@ def default_db(campaign: Campaign) -> Path:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from mil import provenance
     from mil.campaign.execute import run_campaign
+    from mil.campaign.select import select
     from mil.campaign.store import Store
 
     for flag, value in (("--workers", args.workers), ("--dask-local", args.dask_local)):
@@ -64,36 +69,55 @@ def _run(args: argparse.Namespace) -> int:
     if args.time_limit is not None and not args.time_limit > 0:
         raise UserError(f"--time-limit: must be > 0, got {args.time_limit}")
     campaign = load_campaign(args.campaign)
+    part = None
+    if args.where is not None or args.limit is not None:
+        if campaign.envelope is not None:
+            raise UserError("--where/--limit: an envelope campaign's runs come from its bisection")
+        part = select(campaign.cases(), args.where, args.limit)
+        if not part:
+            raise UserError(f"--where {args.where!r}: selects no run of {campaign.name}")
     time_limit = campaign.time_limit if args.time_limit is None else args.time_limit
-    store = Store(args.db or default_db(campaign))
+    db = out_file(args.db or default_db(campaign), "--db", create_parent=args.db is None)
+    store = Store(db)
     store.begin(campaign)
     if args.retry_errors:
         print(f"retrying {store.drop_errors()} runs that ended in an error", file=sys.stderr)
     job = make_job(campaign)
     check_cases(campaign, job)
-    try:
-        with make_executor(args, job, time_limit) as executor:
-            summary = run_campaign(campaign, store, executor, job.fmu_hash)
-    except KeyboardInterrupt:
-        done = len(store.done_ids())
-        print(
-            f"interrupted: {done} runs stored in {store.path}; run again to resume", file=sys.stderr
-        )
-        return 130
+    fmu = getattr(job, "fmu_path", None)
+    extra = {"campaign_id": campaign.campaign_id, "where": args.where, "limit": args.limit}
+    store.add_provenance(
+        provenance.record(args.argv, profile=campaign.profile, fmu=fmu, extra=extra)
+    )
+
+    def stored() -> str:
+        return f"{len(store.done_ids())} runs stored in {store.path}; run again to resume"
+
+    with hint(stored), make_executor(args, job, time_limit) as executor:
+        summary = run_campaign(campaign, store, executor, job.fmu_hash, cases=part)
+    what = "" if part is None else f" (the part --where/--limit chose of {len(campaign.cases())})"
     print(
-        f"campaign {campaign.campaign_id}: {summary['runs']} runs, {summary['pass']} pass, "
+        f"campaign {campaign.campaign_id}: {summary['runs']} runs{what}, {summary['pass']} pass, "
         f"{summary['fail']} fail, {summary['error']} error; results in {store.path}"
     )
+    if summary["error"]:
+        print(
+            f"{summary['error']} run(s) ended in an error; "
+            f"`mil campaign run {args.campaign} --retry-errors"
+            f"{'' if args.db is None else ' --db ' + str(args.db)}` runs them again",
+            file=sys.stderr,
+        )
     store.close()
-    return 0
+    return verdict(summary["fail"] == 0 and summary["error"] == 0, args)
 
 
 def _report(args: argparse.Namespace) -> int:
     from mil.campaign.report import write_report
     from mil.campaign.store import Store
 
-    store = Store.existing(args.db)
     out = Path(args.out) if args.out else Path(args.db).with_suffix(".html")
+    store = Store.existing(args.db)
+    out_file(out, "--out")
     write_report(store, out, args.x, args.y)
     print(out)
     return 0
@@ -105,11 +129,13 @@ def _export(args: argparse.Namespace) -> int:
     if not args.csv and not args.parquet:
         raise UserError("campaign export: give --csv FILE and/or --parquet FILE")
     store = Store.existing(args.db)
+    csv = out_file(args.csv, "--csv") if args.csv else None
+    parquet = out_file(args.parquet, "--parquet") if args.parquet else None
     rows = store.rows()
-    if args.csv:
-        export_csv(rows, Path(args.csv))
-    if args.parquet:
-        export_parquet(rows, Path(args.parquet))
+    if csv is not None:
+        export_csv(rows, csv)
+    if parquet is not None:
+        export_parquet(rows, parquet)
     return 0
 
 
@@ -127,15 +153,36 @@ def _rerun(args: argparse.Namespace) -> int:
         kpis = FunctionJob(campaign.runner)(case)
         out = None
     else:
-        from mil.runner import run_scenario
+        from mil import provenance
+        from mil.fmu_notice import ensure_fmu
+        from mil.runner import make_controller, run_scenario
         from mil.scenario import load_scenario
 
-        out = Path(
+        out = out_dir(
             args.out or Path("results") / "rerun" / f"{campaign.campaign_id}-run{row.run_id}"
         )
         scenario = load_scenario(row.scenario, overrides=overrides)
-        kpis = dict(run_scenario(scenario, profile=campaign.profile, out_dir=out, plots=True).kpis)
-    print(json.dumps({"run": row.run_id, "params": overrides, "kpis": kpis, "out": str(out)}))
+        controller = make_controller(campaign.profile)
+        fmu = ensure_fmu()
+        extra = {"campaign_id": campaign.campaign_id, "run_id": row.run_id, "db": str(store.path)}
+        rec = provenance.record(
+            args.argv, profile=campaign.profile, scenario=scenario, fmu=fmu, extra=extra
+        )
+        result = run_scenario(
+            scenario, fmu_path=fmu, controller=controller, out_dir=out, plots=True, provenance=rec
+        )
+        kpis = dict(result.kpis)
+    if args.json:
+        print(json.dumps({"run": row.run_id, "params": overrides, "kpis": kpis, "out": str(out)}))
+        return 0
+    from mil.cmd_run import summary_lines
+
+    print(f"run {row.run_id} of {campaign.campaign_id} (sweep {row.sweep}, {row.scenario})")
+    for path, value in overrides.items():
+        print(f"  {path} = {value!r}")
+    print(summary_lines(kpis) if out is not None else json.dumps(kpis, indent=2))
+    if out is not None:
+        print(f"files in {out}")
     return 0
 
 
@@ -164,6 +211,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--time-limit", type=float, metavar="S", help="seconds per run (default: file's)"
     )
     r.add_argument("--retry-errors", action="store_true", help="run again the runs that errored")
+    r.add_argument(
+        "--where",
+        metavar="EXPR",
+        help="run only the runs whose parameters satisfy EXPR, e.g. 'ego.speed <= 20' "
+        "(names: parameter paths, run_id, sweep, scenario)",
+    )
+    r.add_argument("--limit", type=int, metavar="N", help="run only the first N runs (of --where)")
+    add_no_fail(r)
     r.set_defaults(func=_run)
 
     rep = sub.add_parser("report", help="write the campaign's HTML report")
@@ -183,6 +238,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     rr.add_argument("db", metavar="DB")
     rr.add_argument("run", type=int, metavar="RUN")
     rr.add_argument("--out", metavar="DIR", help="output folder (default results/rerun/...)")
+    rr.add_argument(
+        "--json", action="store_true", help="print run, params, KPIs and folder as JSON"
+    )
     rr.set_defaults(func=_rerun)
 
     li = sub.add_parser("list", help="list the built-in campaigns")

@@ -6,31 +6,51 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 from pathlib import Path
 
 from mil.errors import UserError
+from mil.exit_codes import add_no_fail, verdict
 
 
 def _command(args: argparse.Namespace) -> int:
     from controller.config import profiles
     from mil import protocol_compliance as pc
-    from models.fmu_build import ensure_fmu
+    from mil import provenance
+    from mil.campaign.progress import Progress
+    from mil.fmu_notice import ensure_fmu
+    from mil.outputs import out_dir, out_file
 
     if args.profile not in profiles():
         raise UserError(f"--profile {args.profile}: unknown; known: {', '.join(profiles())}")
     if args.jobs < 1:
         raise UserError(f"--jobs {args.jobs}: must be at least 1")
-    runs = pc.run_all(pc.points_of(pc.CRITERIA), ensure_fmu(), args.profile, args.jobs)
+    out = out_dir(Path(args.out) if args.out else Path("results") / "protocols")
+    md = out_file(out / f"compliance-{args.profile}.md", "--out")
+    page = out_file(out / f"compliance-{args.profile}.html", "--out")
+    fmu = ensure_fmu()
+    points = pc.points_of(pc.CRITERIA)
+    print(
+        f"protocols: {len(points)} runs of profile {args.profile} on {args.jobs} worker(s)",
+        file=sys.stderr,
+        flush=True,
+    )
+    progress = Progress("protocols", len(points))
+    try:
+        runs = pc.run_all(points, fmu, args.profile, args.jobs, progress)
+    finally:
+        progress.close()
     results = pc.verdicts(runs)
-    out = Path(args.out) if args.out else Path("results") / "protocols"
-    out.mkdir(parents=True, exist_ok=True)
-    md = out / f"compliance-{args.profile}.md"
-    page = out / f"compliance-{args.profile}.html"
     md.write_text(pc.render_markdown(args.profile, results), encoding="utf-8")
     page.write_text(pc.render_html(args.profile, results), encoding="utf-8")
+    provenance.write(
+        out / f"run-{args.profile}.json",
+        provenance.record(args.argv, profile=args.profile, fmu=fmu, extra={"runs": len(runs)}),
+    )
+    all_met = all(v.met for v in results)
     if args.json:
         print(json.dumps({"profile": args.profile, "requirements": [v.as_dict() for v in results]}))
-        return 0
+        return verdict(all_met, args)
     met = sum(v.met for v in results)
     print(f"{args.profile}: {met} of {len(results)} requirements met ({len(runs)} runs)")
     for v in results:
@@ -38,7 +58,7 @@ def _command(args: argparse.Namespace) -> int:
             print(f"  not met: {v.req} {v.title} ({len(v.reasons)} point(s)); {v.reasons[0]}")
     print(md)
     print(page)
-    return 0
+    return verdict(all_met, args)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -56,4 +76,5 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=os.cpu_count() or 1,
         help="worker processes, each with one plant and controller (default: one per core)",
     )
+    add_no_fail(p)
     p.set_defaults(func=_command)

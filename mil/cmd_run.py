@@ -6,14 +6,19 @@ import argparse
 import json
 from pathlib import Path
 
-from mil.scenario import builtin_names, load_scenario, parse_set
+from mil.exit_codes import add_no_fail, verdict
+from mil.scenario import Scenario, builtin_names, load_scenario, parse_set, protocol_names
+
+# A paper comparison row whose note starts so is a criterion not met (exit code 1).
+NOT_MET_NOTES = ("EXCEEDS", "DIFFERS", "COLLISION")
 
 
 def _m(v: float | None, unit: str = "m", digits: int = 2) -> str:
     return "-" if v is None else f"{v:.{digits}f} {unit}"
 
 
-def _summary(kpis: dict) -> str:
+def summary_lines(kpis: dict) -> str:
+    """The KPIs of one run as the few lines `mil run` prints."""
     fi = kpis["first_intervention"]
     first = "none" if fi is None else f"{fi['mode']} at t = {fi['t']:.2f} s, gap {_m(fi['gap'])}"
     lines = [
@@ -23,7 +28,8 @@ def _summary(kpis: dict) -> str:
         f"min distance:       {_m(kpis['min_distance'])}",
         f"final gap:          {_m(kpis['final_gap'])}",
         f"max |ax|, |ay|:     {_m(kpis['max_abs_ax'], 'm/s^2')}, {_m(kpis['max_abs_ay'], 'm/s^2')}",
-        f"max lateral error:  {_m(kpis['max_lateral_error'], 'm', 3)}",
+        f"max lateral error:  {_m(kpis['max_lateral_error'], 'm', 3)} (to the plan followed), "
+        f"{_m(kpis.get('max_lateral_error_first_plan'), 'm', 3)} (to the first plan)",
         f"max heading error:  {_m(kpis['max_heading_error'], 'rad', 4)}",
         f"simulated {kpis['sim_time']:.2f} s in {kpis['wall_time']:.2f} s",
     ]
@@ -31,43 +37,74 @@ def _summary(kpis: dict) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from mil import provenance
+    from mil.fmu_notice import ensure_fmu
     from mil.results import make_out_dir
-    from mil.runner import run_scenario
+    from mil.runner import make_controller, run_scenario
 
     scenario = load_scenario(args.scenario, parse_set(args.set))
     out = make_out_dir(Path(args.out) if args.out else Path("results") / scenario.name)
-    result = run_scenario(scenario, profile=args.profile, out_dir=out, plots=not args.no_plots)
+    controller = make_controller(args.profile)
+    fmu = ensure_fmu()
+    record = provenance.record(args.argv, profile=args.profile, scenario=scenario, fmu=fmu)
+    result = run_scenario(
+        scenario,
+        fmu_path=fmu,
+        controller=controller,
+        out_dir=out,
+        plots=not args.no_plots,
+        provenance=record,
+    )
     if args.json:
         print(json.dumps(result.kpis))
     else:
         print(f"{scenario.name}: {scenario.description}")
-        print(_summary(result.kpis))
+        print(summary_lines(result.kpis))
         print(f"files in {out}")
     return 0
 
 
 def _scenarios(args: argparse.Namespace) -> int:
-    rows = [(n, load_scenario(n).description) for n in builtin_names()]
+    rows = [(n, "paper", load_scenario(n).description) for n in builtin_names()]
+    rows += [(n, "protocol", load_scenario(n).description) for n in protocol_names()]
     if args.json:
-        print(json.dumps([{"name": n, "description": d} for n, d in rows]))
+        print(json.dumps([{"name": n, "kind": k, "description": d} for n, k, d in rows]))
     else:
-        width = max(len(n) for n, _ in rows)
-        for n, d in rows:
-            print(f"{n:<{width}}  {d}")
+        width = max(len(n) for n, _, _ in rows)
+        for kind, title in (("paper", "the paper's runs"), ("protocol", "protocol bases")):
+            print(f"{title}:")
+            for n, k, d in rows:
+                if k == kind:
+                    print(f"  {n:<{width}}  {d}")
+        print("(run one with `mil run NAME`; `mil protocols` runs every protocol point)")
     return 0
 
 
 def _reproduce(args: argparse.Namespace) -> int:
+    from mil import provenance
+    from mil.fmu_notice import ensure_fmu
     from mil.reproduce import reproduce
+    from mil.results import make_out_dir
+    from mil.runner import make_controller, run_scenario
 
-    out = Path(args.out) if args.out else Path("results") / "reproduce"
-    report = reproduce(out, profile=args.profile)
+    out = make_out_dir(Path(args.out) if args.out else Path("results") / "reproduce")
+    make_controller(args.profile)  # an unknown profile fails before any run
+    fmu = ensure_fmu()
+
+    def run(scenario: Scenario, out_dir: Path) -> dict:
+        rec = provenance.record(args.argv, profile=args.profile, scenario=scenario, fmu=fmu)
+        return run_scenario(
+            scenario, fmu_path=fmu, profile=args.profile, out_dir=out_dir, provenance=rec
+        ).kpis
+
+    report = reproduce(out, profile=args.profile, run=run)
+    provenance.write(out / "run.json", provenance.record(args.argv, profile=args.profile, fmu=fmu))
     if args.json:
         print(json.dumps(report.rows))
     else:
         print(report.markdown_path.read_text(encoding="utf-8"))
         print(f"report: {report.markdown_path} and {report.html_path}")
-    return 0
+    return verdict(not any(r["note"].startswith(NOT_MET_NOTES) for r in report.rows), args)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -90,7 +127,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.set_defaults(func=_run)
 
-    p = subparsers.add_parser("scenarios", help="list the built-in scenarios")
+    p = subparsers.add_parser("scenarios", help="list the built-in and protocol scenarios")
     p.add_argument("--json", action="store_true", help="print a JSON list")
     p.set_defaults(func=_scenarios)
 
@@ -100,4 +137,5 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--profile", default="paper", metavar="NAME", help="controller profile (default paper)"
     )
+    add_no_fail(p)
     p.set_defaults(func=_reproduce)

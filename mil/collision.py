@@ -57,10 +57,14 @@ def _box_frame(box: Sequence[Point]) -> BoxFrame:
 
 
 def _point_box(p: Point, frame: BoxFrame) -> float:
-    """Distance from p to the rectangle: to an axis-aligned box in the rectangle's own frame."""
+    """Distance from p to the rectangle: to an axis-aligned box in the rectangle's own frame.
+
+    Far from the origin (1e20 m) the corners' differences round to 0: such an edge has no
+    direction, and the box is taken as its centre along it."""
     cx, cy, ux, uy, lu, vx, vy, lv = frame
     dx, dy = p[0] - cx, p[1] - cy
-    u, v = (dx * ux + dy * uy) / lu, (dx * vx + dy * vy) / lv
+    u = (dx * ux + dy * uy) / lu if lu > 0.0 else math.hypot(dx, dy)
+    v = (dx * vx + dy * vy) / lv if lv > 0.0 else 0.0
     return math.hypot(max(abs(u) - 0.5 * lu, 0.0), max(abs(v) - 0.5 * lv, 0.0))
 
 

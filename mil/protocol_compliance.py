@@ -22,6 +22,8 @@ import numpy as np
 
 from controller.types import Mode
 from mil import protocols
+from mil.campaign.progress import Progress
+from mil.interrupts import ignore_in_worker
 from mil.loop import MODE_CODES
 from mil.protocols import ProtocolPoint
 from mil.runner import RunResult, run_scenario
@@ -93,7 +95,7 @@ def _car_warning(run: PointRun) -> str | None:
 def _pedestrian_warning(run: PointRun) -> str | None:
     if not run.emergency:
         return f"no emergency intervention (manoeuvre {run.maneuver})"
-    if run.warning_lead_time is None:
+    if not run.warning_lead_time:  # None (no intervention) or 0 s (no warning before it)
         return f"no warning before the emergency intervention (first: {run.first_mode})"
     return None
 
@@ -300,16 +302,36 @@ def run_measured(point: ProtocolPoint, fmu_path: Path, profile: str) -> PointRun
 
 
 def run_all(
-    points: list[ProtocolPoint], fmu_path: Path, profile: str, jobs: int = 1
+    points: list[ProtocolPoint],
+    fmu_path: Path,
+    profile: str,
+    jobs: int = 1,
+    progress: Progress | None = None,
 ) -> dict[str, PointRun]:
-    """Every point's measured run, keyed by point name, on `jobs` worker processes."""
+    """Every point's measured run, keyed by point name (in the points' order), on `jobs` worker
+    processes; `progress` counts the finished runs. The workers leave Ctrl-C to this process,
+    which stops waiting for them at once."""
+    done: dict[str, PointRun] = {}
     if jobs <= 1:
-        return {str(p): run_measured(p, fmu_path, profile) for p in points}
-    from concurrent.futures import ProcessPoolExecutor
+        for p in points:
+            done[str(p)] = run_measured(p, fmu_path, profile)
+            if progress is not None:
+                progress.update("pass")
+        return done
+    from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        done = pool.map(run_measured, points, [fmu_path] * len(points), [profile] * len(points))
-        return {str(p): r for p, r in zip(points, done, strict=True)}
+    pool = ProcessPoolExecutor(max_workers=jobs, initializer=ignore_in_worker)
+    try:
+        futures = {pool.submit(run_measured, p, fmu_path, profile): str(p) for p in points}
+        for future in as_completed(futures):
+            done[futures[future]] = future.result()
+            if progress is not None:
+                progress.update("pass")
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
+    return {str(p): done[str(p)] for p in points}
 
 
 def render_markdown(profile: str, results: list[Verdict]) -> str:

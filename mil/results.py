@@ -4,9 +4,11 @@
   `run.json`), so the same run gives a bit-identical file;
 - `timeseries.csv`: one column per channel, every value written with its shortest exact
   representation (reading it back gives the same float64 bits);
-- `channels.json`: each channel's unit and description;
+- `channels.json`: each channel's unit and description (the CSV's header carries names only);
 - `timeseries.mf4` (with the `mdf` extra, asammdf): the same channels as ASAM MDF 4.10 with units
-  and descriptions, time as the master channel;
+  and descriptions, time as the master channel, and the `mode` channel with a value-to-text
+  conversion (0 normal, 1 warning, ...) so that MDF viewers show the mode's name;
+- `run.json`: the provenance record (`mil.provenance`) and the wall time;
 - `scenario.toml`: the scenario as run (overrides applied, defaults written out);
 - `plots/`: the figures as PNG and SVG.
 """
@@ -15,17 +17,39 @@ from __future__ import annotations
 
 import csv
 import json
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from mil.errors import UserError
-from mil.loop import Channel
+from mil.loop import MODE_CODES, Channel
+from mil.outputs import clear_previous, out_dir
 from mil.scenario import Scenario, scenario_to_toml
 
 VOLATILE_KPIS = ("wall_time",)
 MASTER = "time"  # asammdf's name for the master (time) channel it writes
+PLOT_STEMS = ("topview", "longitudinal", "tracking")
+# Everything a run writes into its folder: removed first when a folder is reused.
+RUN_FILES = (
+    "kpis.json",
+    "run.json",
+    "channels.json",
+    "scenario.toml",
+    "timeseries.csv",
+    "timeseries.mf4",
+    *(f"plots/{stem}.{ext}" for stem in PLOT_STEMS for ext in ("png", "svg")),
+)
+
+
+def mode_conversion() -> dict[str, object]:
+    """The MDF4 value-to-text conversion of the `mode` channel (asammdf's dict form)."""
+    conv: dict[str, object] = {}
+    for i, (mode, code) in enumerate(sorted(MODE_CODES.items(), key=lambda kv: kv[1])):
+        conv[f"val_{i}"] = code
+        conv[f"text_{i}"] = mode.value.encode()
+    conv["default"] = b"unknown"
+    return conv
 
 
 def _fmt(v: float) -> str:
@@ -70,6 +94,7 @@ def write_mf4(path: Path, channels: tuple[Channel, ...], data: dict[str, np.ndar
             name=c.name,
             unit=c.unit,
             comment=c.description,
+            conversion=mode_conversion() if c.name == "mode" else None,
         )
         for c in channels
         if c.name != "t"
@@ -89,7 +114,7 @@ def read_mf4(path: Path) -> dict[str, np.ndarray]:
         for name in mdf.channels_db:
             if name == MASTER:
                 continue
-            sig = mdf.get(name)
+            sig = mdf.get(name, raw=True)
             out[name] = np.asarray(sig.samples, dtype=np.float64)
             out.setdefault("t", np.asarray(sig.timestamps, dtype=np.float64))
     finally:
@@ -98,17 +123,9 @@ def read_mf4(path: Path) -> dict[str, np.ndarray]:
 
 
 def make_out_dir(path: Path, arg: str = "--out") -> Path:
-    """Create the result folder `path` (and its parents), or say why it cannot be one; `arg`
-    names the option it came from."""
-    for p in (path, *path.parents):
-        if p.exists() and not p.is_dir():
-            what = "exists and is not a directory"
-            raise UserError(f"{arg} {path}: {what}" if p == path else f"{arg} {path}: {p} {what}")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"{arg} {path}: cannot create the folder: {exc.strerror or exc}") from None
-    return path
+    """Create the result folder `path` (and its parents) after checking that it can be written,
+    or say why it cannot be one; `arg` names the option it came from (see `mil.outputs`)."""
+    return out_dir(path, arg)
 
 
 def write_run(
@@ -118,14 +135,19 @@ def write_run(
     channels: tuple[Channel, ...],
     data: dict[str, np.ndarray],
     mdf: bool | None = None,
+    provenance: Mapping[str, Any] | None = None,
 ) -> list[Path]:
-    """Write the run's files (not the plots) into `out_dir`; returns the paths written."""
+    """Write the run's files (not the plots) into `out_dir`, after removing what an earlier run
+    left there; `provenance` (`mil.provenance.record`) goes to `run.json` with the wall time.
+    Returns the paths written."""
     make_out_dir(out_dir)
+    clear_previous(out_dir, RUN_FILES)
     stable = {k: v for k, v in kpis.items() if k not in VOLATILE_KPIS}
+    volatile = {k: kpis[k] for k in VOLATILE_KPIS if k in kpis}
     written = []
     files = {
         "kpis.json": json.dumps(stable, indent=2, sort_keys=True) + "\n",
-        "run.json": json.dumps({k: kpis[k] for k in VOLATILE_KPIS if k in kpis}, indent=2) + "\n",
+        "run.json": json.dumps({**(provenance or {}), **volatile}, indent=2, sort_keys=True) + "\n",
         "channels.json": json.dumps(
             [{"name": c.name, "unit": c.unit, "description": c.description} for c in channels],
             indent=2,

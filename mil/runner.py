@@ -72,12 +72,13 @@ def run_scenario(
     plots: bool = True,
     controller: ControllerLike | None = None,
     loop: LoopConfig | None = None,
+    provenance: Mapping[str, Any] | None = None,
 ) -> RunResult:
     """Run `scenario` in closed loop on the plant FMU with the controller of `profile`.
 
     `plant` lets a caller (a campaign worker) reuse one Plant instance: it is reset to the
     scenario's start here. With `out_dir` the run's files (and with `plots`, its figures) are
-    written there (see `mil.results`).
+    written there (see `mil.results`), `provenance` into its `run.json`.
     """
     from models.plant import Plant, PlantInputs
 
@@ -96,7 +97,7 @@ def run_scenario(
     kpis = compute_kpis(scenario, rec, wall)
     files: list[Path] = []
     if out_dir is not None:
-        files = save_run(out_dir, scenario, kpis, rec, geometry, plots)
+        files = save_run(out_dir, scenario, kpis, rec, geometry, plots, provenance)
     return RunResult(scenario, kpis, rec, geometry, out_dir, tuple(files), cpu)
 
 
@@ -107,10 +108,11 @@ def save_run(
     rec: Recording,
     geometry: EgoGeometry,
     plots: bool = True,
+    provenance: Mapping[str, Any] | None = None,
 ) -> list[Path]:
     from mil.results import write_run
 
-    files = write_run(out_dir, scenario, kpis, rec.channels, rec.data)
+    files = write_run(out_dir, scenario, kpis, rec.channels, rec.data, provenance=provenance)
     if plots:
         from mil.plots import plot_run
 

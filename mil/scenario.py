@@ -27,8 +27,12 @@ from models.sensor import SensorSpec
 from models.vehicle_params import available_vehicles
 
 BUILTIN_DIR = Path(__file__).parent / "scenarios"
+PROTOCOL_PREFIX = "protocols/"  # `mil run protocols/ncap-ccrs` runs a protocol base file
 FORMAT = 1
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]*$")
+MIN_DURATION = 0.1  # s: ten communication steps of the default 10 ms
+ACTOR_X = (-1000.0, 10000.0)  # m: where an actor may start along the road
+OFF_ROAD = 50.0  # m: how far beside the road's edges an actor may start
 _REQUIRED = object()
 _TRIGGER_KEYS = ("time", "gap")
 
@@ -82,6 +86,25 @@ class Scenario:
 
 def builtin_names() -> list[str]:
     return sorted(p.stem for p in BUILTIN_DIR.glob("*.toml"))
+
+
+def protocol_names() -> list[str]:
+    """The protocol base scenarios, as names `mil run` takes (`protocols/<stem>`)."""
+    return sorted(PROTOCOL_PREFIX + p.stem for p in (BUILTIN_DIR / "protocols").glob("*.toml"))
+
+
+def _check_name(c: _Checker, name: str) -> None:
+    """A scenario name becomes the default result folder (`results/<name>`): one plain folder
+    name, so a name like `../../x` or `/tmp/x` is refused rather than written outside results/."""
+    if not name.strip():
+        raise c.fail("name", "must not be empty")
+    bad = [ch for ch in ("/", "\\") if ch in name]
+    if bad or name.startswith(".") or any(ord(ch) < 32 for ch in name):
+        raise c.fail(
+            "name",
+            f"must be a plain folder name (no / or \\, not starting with '.', no control "
+            f"characters): it names the result folder results/<name>; got {name!r}",
+        )
 
 
 def _resolve(source: str | Path) -> Path:
@@ -180,6 +203,16 @@ def _child(node: Any, part: str, prefix: list[str], dotted: str) -> Any:
     if not isinstance(node, dict):
         raise UserError(f"--set {dotted}: {'.'.join(prefix[:-1])} is not a table")
     if part not in node:
+        following = dotted.split(".")[len(prefix)]
+        if following.isdigit():
+            owner = ".".join(prefix[:-1])
+            table = ".".join(
+                p for j, p in enumerate(prefix) if not (j == 1 and prefix[0] == "actor")
+            )
+            raise UserError(
+                f"--set {dotted}: {owner} has no {part} entries to index (add a [[{table}]] "
+                "table in the scenario file first)"
+            )
         node[part] = {}
     return node[part]
 
@@ -314,14 +347,16 @@ def scenario_from_dict(raw: Mapping[str, Any], where: str) -> Scenario:
     )
     c.integer(top, "format", "", FORMAT, FORMAT, FORMAT)
     name = c.string(top, "name", "")
-    if not name.strip():
-        raise c.fail("name", "must not be empty")
-    duration = c.number(top, "duration", "", lo=0.0, hi=600.0, lo_open=True)
+    _check_name(c, name)
+    duration = c.number(
+        top, "duration", "", lo=MIN_DURATION, hi=600.0, hint="at least ten 10 ms steps"
+    )
     road = _road(c, top.get("road", {}))
     if "ego" not in top:
         raise c.fail("ego", "missing (required table [ego] with at least speed)")
     ego = _ego(c, top["ego"], road)
-    actors = _actors(c, top, duration)
+    actors = _actors(c, top, duration, road)
+    _check_clear_of_ego(c, ego, actors)
     primary = c.string(top, "primary", "", None)
     if primary is not None and primary not in {a.name for a in actors}:
         raise c.fail("primary", f"no actor named {primary!r}")
@@ -376,7 +411,27 @@ def _ego(c: _Checker, value: Any, road: RoadSpec) -> EgoSpec:
     return EgoSpec(speed=c.number(tbl, "speed", "ego", lo=0.0, hi=70.0), vehicle=vehicle, y=y)
 
 
-def _actors(c: _Checker, top: dict[str, Any], duration: float) -> tuple[ActorSpec, ...]:
+def _check_clear_of_ego(c: _Checker, ego: EgoSpec, actors: Iterable[ActorSpec]) -> None:
+    """No actor may overlap the ego's footprint at t = 0 (front bumper at x = 0): the run would
+    start in a collision."""
+    from mil.collision import corners, intersect
+    from models.vehicle_params import load_vehicle
+
+    params = load_vehicle(ego.vehicle).parameters
+    length, width = params["length"], params["width"]
+    box = corners(-0.5 * length, ego.y, 0.0, length, width)
+    for a in actors:
+        if intersect(box, corners(a.x, a.y, a.heading, a.length, a.width)):
+            raise c.fail(
+                f"actor.{a.name}",
+                f"overlaps the ego at t = 0 (the ego covers x {-length:g}..0 m, "
+                f"y {ego.y - 0.5 * width:g}..{ego.y + 0.5 * width:g} m): move it clear",
+            )
+
+
+def _actors(
+    c: _Checker, top: dict[str, Any], duration: float, road: RoadSpec
+) -> tuple[ActorSpec, ...]:
     out: list[ActorSpec] = []
     for i, a in enumerate(c.array_of_tables(top, "actor", "")):
         name = a.get("name")
@@ -405,7 +460,7 @@ def _actors(c: _Checker, top: dict[str, Any], duration: float) -> tuple[ActorSpe
             raise c.fail(f"{path}.type", f"must be one of {', '.join(ACTOR_TYPES)}, got {kind!r}")
         length = c.number(a, "length", path, lo=0.0, hi=30.0, lo_open=True)
         width = c.number(a, "width", path, lo=0.0, hi=5.0, lo_open=True)
-        x = c.number(a, "x", path)
+        x = c.number(a, "x", path, lo=ACTOR_X[0], hi=ACTOR_X[1], hint="along the road from the ego")
         heading = c.number(a, "heading", path, 0.0, lo=-2 * math.pi, hi=2 * math.pi)
         start_gap = x - half_extent_x(length, width, heading)
         events = []
@@ -419,7 +474,14 @@ def _actors(c: _Checker, top: dict[str, Any], duration: float) -> tuple[ActorSpe
                 length=length,
                 width=width,
                 x=x,
-                y=c.number(a, "y", path),
+                y=c.number(
+                    a,
+                    "y",
+                    path,
+                    lo=road.y_right - OFF_ROAD,
+                    hi=road.y_left + OFF_ROAD,
+                    hint=f"more than {OFF_ROAD:g} m off the road",
+                ),
                 heading=heading,
                 speed=c.number(a, "speed", path, 0.0, lo=0.0, hi=70.0),
                 lateral_speed=c.number(a, "lateral_speed", path, 0.0, lo=-20.0, hi=20.0),

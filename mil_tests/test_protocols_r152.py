@@ -30,7 +30,7 @@ def car_warning_problem(point: ProtocolPoint, kpis: dict) -> str | None:
 def pedestrian_warning_problem(point: ProtocolPoint, kpis: dict) -> str | None:
     if kpis["trigger"] is None:
         return f"{point}: no emergency intervention (manoeuvre {kpis['maneuver']})"
-    if kpis["warning_lead_time"] is None:
+    if not kpis["warning_lead_time"]:  # 0 s: the intervention came without a warning
         first = kpis["first_intervention"]
         return f"{point}: no warning before the emergency intervention (first: {first})"
     return None

@@ -138,17 +138,25 @@ def run_campaign(
     fmu_hash: str | None,
     stream: TextIO | None = None,
     timing: Timing | None = None,
+    cases: list[Case] | None = None,
 ) -> dict[str, Any]:
-    """Run what the database is missing of the campaign; a summary of the whole campaign."""
+    """Run what the database is missing of the campaign (of `cases` only, when given: a part
+    chosen with `mil.campaign.select`); a summary of the whole campaign, or of that part."""
     from mil.campaign import envelope
 
     store.begin(campaign)
     if campaign.envelope is not None:
         envelope.run_envelope(campaign, store, executor, fmu_hash, stream, timing)
     else:
-        done = store.done_ids()
-        todo = [c for c in campaign.cases() if c.run_id not in done]
-        counts = store.verdict_counts()
+        chosen = campaign.cases() if cases is None else cases
+        ids = {c.run_id for c in chosen}
+        done = store.done_ids() & ids
+        todo = [c for c in chosen if c.run_id not in done]
+        counts = (
+            store.verdict_counts()
+            if cases is None
+            else summary([r for r in store.rows() if r.run_id in ids])
+        )
         progress = Progress(
             campaign.name,
             len(todo) + len(done),
@@ -161,6 +169,8 @@ def run_campaign(
             run_cases(campaign, store, executor, todo, fmu_hash, progress, timing)
         finally:
             progress.close()
+        if cases is not None:
+            return summary([r for r in store.rows() if r.run_id in ids])
     return summary(store.rows())
 
 

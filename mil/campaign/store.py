@@ -4,6 +4,7 @@ Schema (one campaign per database file):
   campaign(campaign_id PK, name, spec JSON, created)
   run(campaign_id, run_id, sweep, scenario, params JSON, kpis JSON, verdict pass|fail|error,
       reason, error, wall_time s, fmu_hash, code_version, finished_at; PK (campaign_id, run_id))
+  provenance(invoked_at, record JSON): one row per `mil campaign run` (`mil.provenance`)
 A run is inserted, never replaced, so every run is present at most once; a campaign that was
 interrupted resumes with the runs whose rows are missing.
 """
@@ -44,6 +45,10 @@ CREATE TABLE IF NOT EXISTS run (
     finished_at REAL NOT NULL,
     PRIMARY KEY (campaign_id, run_id)
 );
+CREATE TABLE IF NOT EXISTS provenance (
+    invoked_at REAL NOT NULL,
+    record TEXT NOT NULL
+);
 """
 # Columns that describe how and when a run executed rather than what it gave.
 CIRCUMSTANCES = ("wall_time", "finished_at")
@@ -81,24 +86,28 @@ def _dump(value: Any) -> str | None:
 
 
 class Store:
-    def __init__(self, path: str | Path):
+    """One campaign's database; `arg` names the option the path came from in messages (none for
+    a positional DB argument). The caller checks the path first (`mil.outputs.out_file`)."""
+
+    def __init__(self, path: str | Path, arg: str = "--db"):
         self.path = Path(path)
+        where = f"{arg} {self.path}" if arg else str(self.path)
         if self.path.is_dir():
-            raise UserError(f"--db {self.path}: is a folder, expected a database file")
+            raise UserError(f"{where}: is a folder, expected a database file")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         try:
             self._db = sqlite3.connect(self.path)
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.executescript(SCHEMA)
         except sqlite3.DatabaseError as exc:
-            raise UserError(f"--db {self.path}: not a campaign database: {exc}") from None
+            raise UserError(f"{where}: not a campaign database: {exc}") from None
 
     @classmethod
     def existing(cls, path: str | Path) -> Store:
         """Open a database that must already hold a campaign (for report, export, rerun)."""
         if not Path(path).is_file():
             raise UserError(f"{path}: no such campaign database")
-        store = cls(path)
+        store = cls(path, arg="")
         if store._campaign_row() is None:
             raise UserError(f"{path}: holds no campaign")
         return store
@@ -169,24 +178,57 @@ class Store:
                 return row
         raise UserError(f"{self.path}: no run {run_id}")
 
+    def add_provenance(self, record: dict[str, Any]) -> None:
+        """Keep the provenance record of one invocation that ran runs into this database."""
+        self._db.execute(
+            "INSERT INTO provenance VALUES (?, ?)",
+            (time.time(), json.dumps(record, sort_keys=True)),
+        )
+        self._db.commit()
+
+    def provenance(self) -> list[dict[str, Any]]:
+        """The provenance records of the invocations, oldest first."""
+        cursor = self._db.execute("SELECT record FROM provenance ORDER BY invoked_at")
+        return [json.loads(r[0]) for r in cursor]
+
     def close(self) -> None:
         self._db.close()
 
 
+def _flatten(value: Any, name: str, out: dict[str, Any]) -> None:
+    """A KPI as plain cells: a table becomes one `name.field` column per field (recursively),
+    a list one `name.<i>` column per item."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _flatten(v, f"{name}.{k}", out)
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            _flatten(v, f"{name}.{i}", out)
+    else:
+        out[name] = value
+
+
 def flat_records(rows: list[RunRow]) -> list[dict[str, Any]]:
-    """One flat record per run: fixed columns, then `param:<path>` and `kpi:<name>` columns."""
+    """One flat record per run: fixed columns, then `param:<path>` and `kpi:<name>` columns;
+    a structured KPI (first_intervention, trigger, ...) gives `kpi:<name>.<field>` columns, so
+    every cell holds one number, boolean or string."""
     param_keys = sorted({k for r in rows for k in r.params})
-    kpi_keys = sorted({k for r in rows for k in (r.kpis or {})})
-    records = []
+    flat_kpis = []
     for r in rows:
+        cells: dict[str, Any] = {}
+        for k, v in (r.kpis or {}).items():
+            _flatten(v, f"kpi:{k}", cells)
+        flat_kpis.append(cells)
+    names = {k for cells in flat_kpis for k in cells}
+    # a KPI that is a table in some runs and None in others: only its field columns
+    kpi_keys = sorted(k for k in names if not any(n.startswith(k + ".") for n in names))
+    records = []
+    for r, cells in zip(rows, flat_kpis, strict=True):
         record: dict[str, Any] = {
             f.name: getattr(r, f.name) for f in fields(r) if f.name not in ("params", "kpis")
         }
         record.update({f"param:{k}": r.params.get(k) for k in param_keys})
-        kpis = r.kpis or {}
-        for k in kpi_keys:
-            value = kpis.get(k)
-            record[f"kpi:{k}"] = json.dumps(value) if isinstance(value, dict | list) else value
+        record.update({k: cells.get(k) for k in kpi_keys})
         records.append(record)
     return records
 
