@@ -8,7 +8,15 @@ import json
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from models.fmu_build import ensure_build
+from mil.exit_codes import add_no_fail, verdict
+from mil.fmu_notice import announce_build
+from models.fmu_build import FmuBuild
+from models.fmu_build import ensure_build as _ensure_build
+
+
+def ensure_build() -> FmuBuild:
+    announce_build()
+    return _ensure_build()
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -59,7 +67,7 @@ def _validate(args: argparse.Namespace) -> int:
             print(f"  {problem}")
     else:
         print(f"{build.fmu}: no problems found")
-    return 1 if problems else 0
+    return verdict(not problems, args)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -72,4 +80,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ):
         q = sub.add_parser(name, help=text)
         q.add_argument("--json", action="store_true", help="print one JSON object")
+        if name == "validate":
+            add_no_fail(q)
         q.set_defaults(func=func)

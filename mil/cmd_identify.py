@@ -8,8 +8,9 @@ from pathlib import Path
 
 from controller.vehicle import DEFAULT_VEHICLE_FILE, load_vehicle
 from mil.errors import UserError
+from mil.fmu_notice import ensure_fmu
 from mil.identify import identify, plant_factory, to_toml
-from models.fmu_build import ensure_fmu
+from mil.outputs import out_file
 
 
 def _overrides(items: list[str]) -> dict[str, float]:
@@ -33,6 +34,7 @@ def _command(args: argparse.Namespace) -> int:
         else DEFAULT_VEHICLE_FILE.with_name(f"vehicle_{args.vehicle}.toml")
     )
     parameters = _overrides(args.set or [])
+    out_file(out, "--out")
     result = identify(plant_factory(ensure_fmu(), args.vehicle, parameters))
     try:
         out.write_text(to_toml(result, args.vehicle, parameters))

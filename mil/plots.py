@@ -1,7 +1,9 @@
 """The figures engineers look at after a run, PNG and SVG, in one consistent look.
 
-- `topview`: road, footprints over time (ego and actors, every 0.5 s), scenery, the corridor and
-  path of the first evasive plan, later replans (thin) and the driven path (Figs. 13, 17, 21);
+- `topview`: road, footprints over time (ego and actors, every 0.5 s, each named in the
+  legend), scenery, markers where warning, braking and steering began, the corridor and path of
+  the first evasive plan (none on a run that never steered), later replans (thin) and the driven
+  path (Figs. 13, 17, 21); time labels stay inside the axes;
 - `longitudinal`: speed, deceleration, the mode timeline and the gap against L_w, L_b, L_s
   (paper Figs. 15, 19);
 - `tracking`: lateral and heading error, steering-wheel angle, lateral acceleration
@@ -59,18 +61,61 @@ def _every(t: np.ndarray) -> np.ndarray:
     return idx if idx[-1] == t.size - 1 else np.append(idx, t.size - 1)
 
 
+# Where each kind of intervention began: (label, modes, marker, colour).
+ONSETS = (
+    ("warning", (Mode.WARNING,), "o", "#ff7f0e"),
+    ("braking", (Mode.BRAKE, Mode.FULL_BRAKE, Mode.PRECRASH), "s", "#d62728"),
+    ("steering", (Mode.STEER,), "^", PLAN),
+)
+
+
 def _first_evasion(rec: Recording) -> Plan | None:
+    """The first evasive plan; None on a run that never planned an evasion (a lane-keeping
+    reference has no corridor worth drawing)."""
     for _, plan in rec.plans:
         if plan.side != 0:
             return plan
-    return rec.plans[0][1] if rec.plans else None
+    return None
+
+
+def onsets(rec: Recording) -> list[tuple[str, int]]:
+    """(label, sample index) of the first sample of each kind of intervention the run had."""
+    found = []
+    for label, modes, _, _ in ONSETS:
+        codes = [MODE_CODES[m] for m in modes]
+        idx = np.flatnonzero(np.isin(rec.data["mode"], codes))
+        if idx.size:
+            found.append((label, int(idx[0])))
+    return found
+
+
+def _y_limits(scenario: Scenario, rec: Recording) -> tuple[float, float]:
+    """The road with 1 m either side, widened (by at most 8 m) to the scenery and the actors."""
+    road, d = scenario.road, rec.data
+    y_lo, y_hi = road.y_right - 1.0, road.y_left + 1.0
+    spans = [(s.y - 0.5 * s.width, s.y + 0.5 * s.width) for s in scenario.scenery]
+    for a in scenario.actors:
+        ys = d[f"{a.name}.y"]
+        spans.append((float(np.min(ys)) - 0.5 * a.width, float(np.max(ys)) + 0.5 * a.width))
+    for lo, hi in spans:
+        y_lo = max(min(y_lo, lo - 0.5), road.y_right - 8.0)
+        y_hi = min(max(y_hi, hi + 0.5), road.y_left + 8.0)
+    return y_lo, y_hi
 
 
 def topview(scenario: Scenario, rec: Recording, geometry: EgoGeometry, out: Path) -> list[Path]:
+    with plt.rc_context(STYLE):
+        return _save(topview_figure(scenario, rec, geometry), out, "topview")
+
+
+def topview_figure(scenario: Scenario, rec: Recording, geometry: EgoGeometry) -> plt.Figure:
+    """The top view as a figure (for `topview`, and for tests to look at its artists)."""
     d = rec.data
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots(figsize=(11, 3.6))
         road = scenario.road
+        y_lo, y_hi = _y_limits(scenario, rec)
+        y_mid = 0.5 * (y_lo + y_hi)
         x_lo = min(float(np.min(d["x"])) - geometry.length, 0.0)
         x_hi = float(np.max(d["x_front"])) + 10.0
         for a in scenario.actors:
@@ -135,6 +180,7 @@ def topview(scenario: Scenario, rec: Recording, geometry: EgoGeometry, out: Path
                     lw=0.7,
                     alpha=0.25 + 0.75 * j / max(1, len(idx) - 1),
                     zorder=3,
+                    label=f"ego ({scenario.ego.vehicle})" if j == len(idx) - 1 else None,
                 )
             )
             label_it = j % LABEL_EVERY == 0
@@ -144,9 +190,11 @@ def topview(scenario: Scenario, rec: Recording, geometry: EgoGeometry, out: Path
                     (d["x_front"][i], d["y"][i]),
                     fontsize=6,
                     color=EGO,
-                    xytext=(0, -9),
+                    xytext=(0, -9 if d["y"][i] > y_lo + 1.0 else 5),
                     textcoords="offset points",
                     ha="right",
+                    annotation_clip=True,
+                    clip_on=True,
                 )
             for a in scenario.actors:
                 n = a.name
@@ -154,14 +202,18 @@ def topview(scenario: Scenario, rec: Recording, geometry: EgoGeometry, out: Path
                     d[f"{n}.x"][i], d[f"{n}.y"][i], d[f"{n}.heading"][i], a.length, a.width
                 )
                 if label_it:
+                    ay = d[f"{n}.y"][i]
                     ax.annotate(
                         f"{d['t'][i]:g} s",
-                        (d[f"{n}.x"][i], d[f"{n}.y"][i]),
+                        (d[f"{n}.x"][i], ay),
                         fontsize=6,
                         color=ACTOR,
-                        xytext=(0, 7),
+                        xytext=(0, 7 if ay < y_mid else -7),
                         textcoords="offset points",
                         ha="center",
+                        va="bottom" if ay < y_mid else "top",
+                        annotation_clip=True,
+                        clip_on=True,
                     )
                 seen = d[f"{n}.revealed"][i] > 0.5
                 ax.add_patch(
@@ -174,6 +226,7 @@ def topview(scenario: Scenario, rec: Recording, geometry: EgoGeometry, out: Path
                         lw=0.7,
                         alpha=0.15 + 0.5 * j / max(1, len(idx) - 1),
                         zorder=3,
+                        label=f"{n} ({a.type})" if j == len(idx) - 1 else None,
                     )
                 )
         if rec.contact is not None:
@@ -187,11 +240,20 @@ def topview(scenario: Scenario, rec: Recording, geometry: EgoGeometry, out: Path
                 zorder=5,
                 label="contact",
             )
+        for label, i in onsets(rec):
+            _, _, marker, colour = next(o for o in ONSETS if o[0] == label)
+            ax.plot(
+                d["x_front"][i],
+                d["y"][i],
+                marker,
+                color=colour,
+                mec="k",
+                ms=7,
+                zorder=6,
+                label=f"{label} began (t = {d['t'][i]:.2f} s)",
+                gid=f"onset-{label}",
+            )
         ax.set_xlim(x_lo, x_hi)
-        y_lo, y_hi = road.y_right - 1.0, road.y_left + 1.0
-        for s in scenario.scenery:
-            y_lo = max(min(y_lo, s.y - 0.5 * s.width), road.y_right - 8.0)
-            y_hi = min(max(y_hi, s.y + 0.5 * s.width), road.y_left + 8.0)
         ax.set_ylim(y_lo, y_hi)
         ax.set_xlabel("x along the road [m]")
         ax.set_ylabel("y [m]")
@@ -199,8 +261,8 @@ def topview(scenario: Scenario, rec: Recording, geometry: EgoGeometry, out: Path
             f"{scenario.name}: top view (footprints every {FOOTPRINT_EVERY:g} s; "
             "filled actor: seen by the sensor)"
         )
-        ax.legend(loc="upper left", fontsize=7, ncols=4)
-        return _save(fig, out, "topview")
+        ax.legend(loc="upper left", fontsize=7, ncols=4, bbox_to_anchor=(0.0, -0.22))
+        return fig
 
 
 def longitudinal(scenario: Scenario, rec: Recording, out: Path) -> list[Path]:

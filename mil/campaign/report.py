@@ -25,8 +25,37 @@ from mil.campaign.outcome import is_number
 from mil.campaign.spec import Campaign
 from mil.campaign.store import RunRow, Store
 from mil.errors import UserError
+from mil.kpis import KPI_UNITS
 
 FRICTION = "road.friction"
+# The unit of a scenario parameter, by the last part of its dotted path (format v1's keys).
+PARAM_UNITS = {
+    "speed": "m/s",
+    "lateral_speed": "m/s",
+    "noise_speed": "m/s",
+    "gap": "m",
+    "x": "m",
+    "y": "m",
+    "x_start": "m",
+    "x_end": "m",
+    "length": "m",
+    "width": "m",
+    "lane_width": "m",
+    "range": "m",
+    "noise_position": "m",
+    "duration": "s",
+    "time": "s",
+    "latency": "s",
+    "accel": "m/s^2",
+    "heading": "rad",
+    "fov": "rad",
+    "friction": "1",
+    "mu": "1",
+    "dropout": "1",
+    "steer_torque": "N m",
+    "brake_pedal": "1",
+    "accel_pedal": "1",
+}
 COLORS = {"pass": "#2a9d52", "fail": "#d1342f", "error": "#8a8a8a"}
 CURVE_POINTS = 60
 
@@ -154,6 +183,18 @@ def _curves(
     return curves
 
 
+def axis_label(path: str) -> str:
+    """A parameter path with its unit, `ego.speed [m/s]` (the path alone when unknown)."""
+    unit = PARAM_UNITS.get(path.split(".")[-1])
+    return f"{path} [{unit}]" if unit else path
+
+
+def kpi_label(name: str) -> str:
+    """A KPI name with its unit, `final_gap [m]` (the name alone for a count or a label)."""
+    unit = KPI_UNITS.get(name)
+    return f"{name} [{unit}]" if unit else name
+
+
 def _map_figure(panel: MapPanel, envelope_points: list[tuple[float, float]]) -> str:
     fig = Figure(figsize=(6.4, 4.4), layout="constrained")
     ax = fig.add_subplot()
@@ -186,8 +227,8 @@ def _map_figure(panel: MapPanel, envelope_points: list[tuple[float, float]]) -> 
     if panel.curves:
         top = max(p["y"] for p in panel.points) * 1.15
         ax.set_ylim(0.0, top) if _limit_axes(panel.x, panel.y) == "xy" else ax.set_xlim(0.0, top)
-    ax.set_xlabel(panel.x)
-    ax.set_ylabel(panel.y)
+    ax.set_xlabel(axis_label(panel.x))
+    ax.set_ylabel(axis_label(panel.y))
     ax.set_title(f"{panel.sweep}, mu = {panel.mu:g}", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
@@ -208,6 +249,7 @@ def _distribution(name: str, rows: list[RunRow]) -> str | None:
     else:
         return None
     ax.set_title(name, fontsize=10)
+    ax.set_xlabel(kpi_label(name), fontsize=8)
     ax.set_ylabel("runs", fontsize=8)
     ax.tick_params(labelsize=7)
     return _svg(fig)
@@ -217,7 +259,9 @@ def _esc(value: Any) -> str:
     return html.escape(str(value))
 
 
-def _summary(campaign: Campaign, rows: list[RunRow], db: Path) -> str:
+def _summary(
+    campaign: Campaign, rows: list[RunRow], db: Path, store_provenance: list[dict] | None = None
+) -> str:
     counts = Counter(r.verdict for r in rows)
     total = None if campaign.envelope is not None else len(campaign.cases())
     items = [
@@ -233,6 +277,10 @@ def _summary(campaign: Campaign, rows: list[RunRow], db: Path) -> str:
         ("code version", ", ".join(sorted({r.code_version for r in rows}))),
         ("limits", ", ".join(f"{k} = {v:g}" for k, v in campaign.limits.__dict__.items())),
     ]
+    last = (store_provenance or [None])[-1]
+    if last is not None:
+        command = " ".join(last.get("command") or [])
+        items.append(("last run by", f"{command} ({last.get('created')}, {last.get('platform')})"))
     body = "".join(f"<tr><th>{_esc(k)}</th><td>{_esc(v)}</td></tr>" for k, v in items)
     return f"<table class='summary'>{body}</table>"
 
@@ -300,7 +348,8 @@ def render(store: Store, x: str | None = None, y: str | None = None) -> str:
     return (
         "<!DOCTYPE html><html><head><meta charset='utf-8'>"
         f"<title>Campaign {_esc(campaign.name)}</title><style>{STYLE}</style></head><body>"
-        f"<h1>Campaign {_esc(campaign.name)}</h1>{_summary(campaign, rows, store.path)}"
+        f"<h1>Campaign {_esc(campaign.name)}</h1>"
+        f"{_summary(campaign, rows, store.path, store.provenance())}"
         f"<h2>Outcome maps</h2>{note}<div class='maps'>{maps}</div>"
         f"{env}<h2>KPI distributions</h2><div class='dists'>{dists}</div>"
         f"<h2>Failing runs</h2>{_failures(rows, store.path)}"
@@ -309,5 +358,6 @@ def render(store: Store, x: str | None = None, y: str | None = None) -> str:
 
 
 def write_report(store: Store, out: Path, x: str | None = None, y: str | None = None) -> None:
+    """Render the report and write it to `out` (`mil campaign report` checks the path first)."""
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(render(store, x, y), encoding="utf-8")
