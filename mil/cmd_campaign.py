@@ -143,6 +143,8 @@ def _rerun(args: argparse.Namespace) -> int:
     from mil.campaign.store import Store
 
     store = Store.existing(args.db)
+    if args.out:
+        out_dir(args.out)
     campaign = store.campaign()
     row = store.row(args.run)
     overrides = {p: v for p, v in row.params.items() if p != FAULT_PATH}

@@ -86,7 +86,7 @@ def test_sigkill_midway_then_rerun_completes_every_run_exactly_once(tmp_path):
         text=True,
         timeout=300,
     )
-    assert again.returncode == 0, again.stderr
+    assert again.returncode == 1, again.stderr  # 25 runs fail their criteria: exit code 1
     assert f"resuming: {len(first)} of 60 runs already done" in again.stderr
     rows = Store(db).rows()
     assert sorted(r.run_id for r in rows) == list(range(60))
@@ -135,7 +135,7 @@ def test_csv_export_has_one_line_per_row_with_params_and_kpis(tmp_path):
         text=True,
         timeout=300,
     )
-    assert done.returncode == 0, done.stderr
+    assert done.returncode == 1, done.stderr  # some runs fail their criteria
     out = tmp_path / "runs.csv"
     exported = subprocess.run(
         cli("export", str(db), "--csv", str(out)), env=env(), capture_output=True, text=True
@@ -201,7 +201,7 @@ def test_plain_progress_lines_count_to_the_total_on_stderr(tmp_path):
         text=True,
         timeout=300,
     )
-    assert done.returncode == 0
+    assert done.returncode == 1  # some runs fail their criteria
     assert "60/60 runs" in done.stderr and "errors" in done.stderr and "ETA" in done.stderr
     assert "/60 runs" not in done.stdout and "60 runs, " in done.stdout
 

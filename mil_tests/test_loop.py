@@ -134,7 +134,8 @@ def test_steering_kpis_count_only_while_steering() -> None:
     assert k["maneuver"] == "steer"
     assert k["first_intervention"]["mode"] == "warn" and k["first_intervention"]["t"] == 0.0
     assert k["trigger"]["mode"] == "steer" and k["trigger"]["t"] == pytest.approx(1.0)
-    assert k["max_lateral_error"] == 0.03 and k["max_heading_error"] == 0.004
+    # no plan to measure the pose against: the controller's own 0.03 is not taken (UX-KPI)
+    assert k["max_lateral_error"] == 0.0 and k["max_heading_error"] == 0.004
     assert k["max_steer_rate"] == pytest.approx(0.05 / 0.01)
     assert k["warning_lead_time"] == pytest.approx(1.0)
 

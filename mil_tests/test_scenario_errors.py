@@ -67,7 +67,7 @@ CASES = [
     ("event-does-nothing", ("  accel = -7.0\n", ""),
      "actor.lead.event.0: does nothing: give at least one of accel, speed, heading"),
     ("negative-duration", ("duration = 10.0", "duration = -1.0"),
-     "duration: must be in (0, 600], got -1"),
+     "duration: must be in [0.1, 600], got -1"),
     ("missing-speed", ("[ego]\nspeed = 25.0", "[ego]\nvehicle = \"sedan\""),
      "ego.speed: missing (required)"),
     ("zone-backwards", ("friction = 1.0", "friction = 1.0\nfriction_zone = "

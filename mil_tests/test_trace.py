@@ -200,7 +200,9 @@ def test_mil_trace_writes_beside_the_junit_file(
     catalog.write_text(
         '[[requirement]]\nid = "R-001"\ntitle = "x"\ntext = "t"\nsource = "s"\nacceptance = "a"\n'
     )
-    assert main(["trace", str(junit_file), "--catalog", str(catalog)]) == 0
+    # R-001's test failed: exit code 1 (a requirement not met), 0 with --no-fail
+    assert main(["trace", str(junit_file), "--catalog", str(catalog), "--no-fail"]) == 0
+    assert main(["trace", str(junit_file), "--catalog", str(catalog)]) == 1
     out = capsys.readouterr().out
     assert sorted(p.name for p in junit_file.parent.glob("traceability.*")) == [
         "traceability.csv",
@@ -225,10 +227,10 @@ def test_mil_trace_strict_names_missing_requirements(
     )
     catalog.write_text(entries)
     argv = ["trace", str(junit_file), "--catalog", str(catalog), "--out", str(tmp_path / "o")]
-    assert main(argv) == 0
-    assert main([*argv, "--strict"]) == 2
+    assert main([*argv, "--no-fail"]) == 0
+    assert main([*argv, "--strict"]) == 1
     err = capsys.readouterr().err
-    assert "mil: error: --strict: requirements without a test: Q-007" in err
+    assert "mil: --strict: requirements without a test: Q-007" in err
 
 
 @pytest.mark.req("TRC-007")
