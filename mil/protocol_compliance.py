@@ -301,6 +301,11 @@ def run_measured(point: ProtocolPoint, fmu_path: Path, profile: str) -> PointRun
     return measure(point, run_scenario(scenario, plant=plant, controller=controller, plots=False))
 
 
+def _run_named(task: tuple[ProtocolPoint, Path, str]) -> tuple[str, PointRun]:
+    point, fmu_path, profile = task
+    return str(point), run_measured(point, fmu_path, profile)
+
+
 def run_all(
     points: list[ProtocolPoint],
     fmu_path: Path,
@@ -310,27 +315,29 @@ def run_all(
 ) -> dict[str, PointRun]:
     """Every point's measured run, keyed by point name (in the points' order), on `jobs` worker
     processes; `progress` counts the finished runs. The workers leave Ctrl-C to this process,
-    which stops waiting for them at once."""
+    which then ends them at once (`Pool.terminate`) instead of waiting for the queued runs."""
     done: dict[str, PointRun] = {}
+    tasks = [(p, fmu_path, profile) for p in points]
     if jobs <= 1:
-        for p in points:
-            done[str(p)] = run_measured(p, fmu_path, profile)
-            if progress is not None:
-                progress.update("pass")
-        return done
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+        results = map(_run_named, tasks)
+        pool = None
+    else:
+        from multiprocessing import Pool
 
-    pool = ProcessPoolExecutor(max_workers=jobs, initializer=ignore_in_worker)
+        pool = Pool(processes=jobs, initializer=ignore_in_worker)
+        results = pool.imap_unordered(_run_named, tasks)
     try:
-        futures = {pool.submit(run_measured, p, fmu_path, profile): str(p) for p in points}
-        for future in as_completed(futures):
-            done[futures[future]] = future.result()
+        for name, run in results:
+            done[name] = run
             if progress is not None:
                 progress.update("pass")
     except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
+        if pool is not None:
+            pool.terminate()
         raise
-    pool.shutdown()
+    if pool is not None:
+        pool.close()
+        pool.join()
     return {str(p): done[str(p)] for p in points}
 
 

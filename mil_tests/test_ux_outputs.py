@@ -124,7 +124,9 @@ def test_report_export_and_rerun_check_their_outputs(
     assert _error(capsys) == f"mil: error: --out {tmp_path}: is a folder, expected a file"
     missing = tmp_path / "gone" / "runs.csv"
     assert main(["campaign", "export", str(db), "--csv", str(missing)]) == 2
-    assert _error(capsys) == f"mil: error: --csv {missing}: the folder {missing.parent} does not exist"
+    assert (
+        _error(capsys) == f"mil: error: --csv {missing}: the folder {missing.parent} does not exist"
+    )
     assert main(["campaign", "export", str(db), "--parquet", str(tmp_path)]) == 2
     assert _error(capsys) == f"mil: error: --parquet {tmp_path}: is a folder, expected a file"
     assert main(["campaign", "rerun", str(db), "0", "--out", str(taken)]) == 2
