@@ -182,9 +182,12 @@ def _rerun(args: argparse.Namespace) -> int:
     print(f"run {row.run_id} of {campaign.campaign_id} (sweep {row.sweep}, {row.scenario})")
     for path, value in overrides.items():
         print(f"  {path} = {value!r}")
-    print(summary_lines(kpis) if out is not None else json.dumps(kpis, indent=2))
     if out is not None:
+        print(summary_lines(kpis))
         print(f"files in {out}")
+    else:
+        for name, value in kpis.items():
+            print(f"  {name}: {value}")
     return 0
 
 

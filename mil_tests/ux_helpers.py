@@ -47,3 +47,15 @@ def env() -> dict[str, str]:
 
 def mil(*args: str) -> list[str]:
     return [sys.executable, "-m", "mil.cli", *args]
+
+
+def structured(case: object) -> dict[str, object]:
+    """A run function whose KPIs hold tables, as the scenario loop's do: an intervention with
+    its time, mode and gap (None on the fast runs), and the peak thresholds."""
+    speed = float(case.overrides["ego.speed"])  # type: ignore[attr-defined]
+    first = None if speed > 20.0 else {"t": speed / 10.0, "mode": "brake", "gap": 2.0 * speed}
+    return {
+        "collision": False,
+        "first_intervention": first,
+        "thresholds_peak": {"L_w": 3.0 * speed, "L_b": 2.0 * speed, "L_s": None},
+    }
