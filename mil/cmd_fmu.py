@@ -15,6 +15,7 @@ from models.fmu_build import ensure_build as _ensure_build
 
 
 def ensure_build() -> FmuBuild:
+    """The FMU build of the current sources, announced on stderr when it is built first."""
     announce_build()
     return _ensure_build()
 

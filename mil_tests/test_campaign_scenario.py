@@ -67,6 +67,7 @@ def test_campaign_rows_equal_fresh_single_runs_on_either_executor(tmp_path, fmu_
             "1",
             "--out",
             str(out),
+            "--json",
         ],
         capture_output=True,
         text=True,

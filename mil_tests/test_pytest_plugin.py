@@ -389,6 +389,7 @@ def test_mil_trace_rebuilds_the_runs_files(project: pytest.Pytester) -> None:
                 str(catalog),
                 "--out",
                 str(project.path / "again"),
+                "--no-fail",  # the project's run has failing tests: exit 1 without it
             ]
         )
         == 0
