@@ -11,8 +11,17 @@ from pathlib import Path
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
+from mil.exit_codes import add_no_fail, verdict
+from mil.fmu_notice import announce_build
 from mil.scenario import load_scenario, parse_set
-from models.fmu_build import ensure_build
+from models.fmu_build import FmuBuild
+from models.fmu_build import ensure_build as _ensure_build
+
+
+def ensure_build() -> FmuBuild:
+    """The FMU build of the current sources, announced on stderr when it is built first."""
+    announce_build()
+    return _ensure_build()
 
 
 def _start(variable) -> float | bool | None:
@@ -80,7 +89,7 @@ def _validate(args: argparse.Namespace) -> int:
             print(f"  {problem}")
     else:
         print(f"{fmu}: no problems found")
-    return 1 if problems else 0
+    return verdict(not problems, args)
 
 
 def _ssp(args: argparse.Namespace) -> int:
@@ -111,6 +120,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             default=2,
             help="FMI version of the FMU (default 2; both are built from the same sources)",
         )
+        if name == "validate":
+            add_no_fail(q)
         q.set_defaults(func=func)
     q = sub.add_parser("ssp", help="write the scenario's plant and connections as an SSP 1.0 file")
     q.add_argument("scenario", metavar="SCENARIO", help="built-in name or scenario file")

@@ -22,6 +22,8 @@ import numpy as np
 
 from controller.types import Mode
 from mil import protocols
+from mil.campaign.progress import Progress
+from mil.interrupts import ignore_in_worker
 from mil.loop import MODE_CODES
 from mil.protocols import ProtocolPoint
 from mil.runner import RunResult, run_scenario
@@ -93,7 +95,7 @@ def _car_warning(run: PointRun) -> str | None:
 def _pedestrian_warning(run: PointRun) -> str | None:
     if not run.emergency:
         return f"no emergency intervention (manoeuvre {run.maneuver})"
-    if run.warning_lead_time is None:
+    if not run.warning_lead_time:  # None (no intervention) or 0 s (no warning before it)
         return f"no warning before the emergency intervention (first: {run.first_mode})"
     return None
 
@@ -299,17 +301,44 @@ def run_measured(point: ProtocolPoint, fmu_path: Path, profile: str) -> PointRun
     return measure(point, run_scenario(scenario, plant=plant, controller=controller, plots=False))
 
 
-def run_all(
-    points: list[ProtocolPoint], fmu_path: Path, profile: str, jobs: int = 1
-) -> dict[str, PointRun]:
-    """Every point's measured run, keyed by point name, on `jobs` worker processes."""
-    if jobs <= 1:
-        return {str(p): run_measured(p, fmu_path, profile) for p in points}
-    from concurrent.futures import ProcessPoolExecutor
+def _run_named(task: tuple[ProtocolPoint, Path, str]) -> tuple[str, PointRun]:
+    point, fmu_path, profile = task
+    return str(point), run_measured(point, fmu_path, profile)
 
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        done = pool.map(run_measured, points, [fmu_path] * len(points), [profile] * len(points))
-        return {str(p): r for p, r in zip(points, done, strict=True)}
+
+def run_all(
+    points: list[ProtocolPoint],
+    fmu_path: Path,
+    profile: str,
+    jobs: int = 1,
+    progress: Progress | None = None,
+) -> dict[str, PointRun]:
+    """Every point's measured run, keyed by point name (in the points' order), on `jobs` worker
+    processes; `progress` counts the finished runs. The workers leave Ctrl-C to this process,
+    which then ends them at once (`Pool.terminate`) instead of waiting for the queued runs."""
+    done: dict[str, PointRun] = {}
+    tasks = [(p, fmu_path, profile) for p in points]
+    if jobs <= 1:
+        results = map(_run_named, tasks)
+        pool = None
+    else:
+        from multiprocessing import Pool
+
+        pool = Pool(processes=jobs, initializer=ignore_in_worker)
+        results = pool.imap_unordered(_run_named, tasks)
+    try:
+        for name, run in results:
+            done[name] = run
+            if progress is not None:
+                progress.update("pass")
+    except BaseException:
+        if pool is not None:
+            pool.terminate()
+        raise
+    if pool is not None:
+        pool.close()
+        pool.join()
+    return {str(p): done[str(p)] for p in points}
 
 
 def render_markdown(profile: str, results: list[Verdict]) -> str:

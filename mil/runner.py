@@ -77,6 +77,7 @@ def run_scenario(
     loop: LoopConfig | None = None,
     reference: bool = True,
     criticality: tuple[str, ...] = (),
+    provenance: Mapping[str, Any] | None = None,
 ) -> RunResult:
     """Run `scenario` in closed loop on the plant FMU with the controller of `profile`.
 
@@ -85,7 +86,8 @@ def run_scenario(
     FMU instead (a given `plant` is used only if it is that FMU). With `reference` the KPIs carry
     `ref_brake` (full braking forked from the trigger, see `mil.whatif.reference`);
     `criticality` may ask for `ttb` and `tts`. With `out_dir` the run's files (and with
-    `plots`, its figures) are written there (see `mil.results`).
+    `plots`, its figures) are written there (see `mil.results`), `provenance` into its
+    `run.json`.
     """
     from models.plant import PlantInputs
 
@@ -103,7 +105,7 @@ def run_scenario(
         kpis.update(judge_against_forks(kpis, rec, timeline, plant, reference, criticality))
     files: list[Path] = []
     if out_dir is not None:
-        files = save_run(out_dir, scenario, kpis, rec, geometry, plots)
+        files = save_run(out_dir, scenario, kpis, rec, geometry, plots, provenance)
     notes = tuple(getattr(plant, "notes", ()))
     return RunResult(scenario, kpis, rec, geometry, out_dir, tuple(files), cpu, notes)
 
@@ -150,10 +152,11 @@ def save_run(
     rec: Recording,
     geometry: EgoGeometry,
     plots: bool = True,
+    provenance: Mapping[str, Any] | None = None,
 ) -> list[Path]:
     from mil.results import write_run
 
-    files = write_run(out_dir, scenario, kpis, rec.channels, rec.data)
+    files = write_run(out_dir, scenario, kpis, rec.channels, rec.data, provenance=provenance)
     if plots:
         from mil.plots import plot_run
 
