@@ -8,28 +8,37 @@ from pathlib import Path
 
 from mil.scenario import load_scenario, parse_set
 
+OUTPUTS = ["whatif_topview.png", "whatif_topview.svg", "whatif.json", "run.json"]
+
 
 def _whatif(args: argparse.Namespace) -> int:
-    from mil.results import make_out_dir, write_csv
+    from mil import provenance
+    from mil.fmu_notice import ensure_fmu
+    from mil.outputs import clear_previous, out_dir
+    from mil.results import write_csv
     from mil.runner import make_controller, start_plant
     from mil.whatif.session import parse_branches, whatif
 
     scenario = load_scenario(args.scenario, parse_set(args.set))
     branches = parse_branches(args.branches)
     controller = make_controller(args.profile)
-    out = make_out_dir(Path(args.out) if args.out else Path("results") / "whatif" / scenario.name)
-    plant, geometry = start_plant(scenario)
+    out = out_dir(Path(args.out) if args.out else Path("results") / "whatif" / scenario.name)
+    fmu = ensure_fmu()
+    record = provenance.record(args.argv, profile=args.profile, scenario=scenario, fmu=fmu)
+    plant, geometry = start_plant(scenario, fmu)
     try:
         w = whatif(scenario, plant, controller, geometry, args.at, branches)
     finally:
         plant.close()
     from mil.whatif.plot import topview
 
+    clear_previous(out, [p.name for p in out.glob("branch_*.csv")] + OUTPUTS)
     topview(w, out)
     for o in w.branches:
         write_csv(out / f"branch_{o.name}.csv", o.recording.channels, o.recording.data)
     result = w.as_json()
     (out / "whatif.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    provenance.write(out / "run.json", record)
     if args.json:
         print(json.dumps(result))
         return 0

@@ -77,6 +77,9 @@ KPI_UNITS: dict[str, str] = {
     "max_decel": "m/s^2",
     "stop_gap": "m",
     "warning_lead_time": "s",
+    "ttb": "s",
+    "tts": "s",
+    "ttb_margin": "s",
 }
 
 MANEUVER_OF_MODE: dict[Mode, str] = {
