@@ -431,10 +431,10 @@ def _check_clear_of_ego(c: _Checker, ego: EgoSpec, actors: Iterable[ActorSpec]) 
     """No actor may overlap the ego's footprint at t = 0 (front bumper at x = 0): the run would
     start in a collision."""
     from mil.collision import corners, intersect
-    from models.vehicle_params import load_vehicle
+    from models.plant_map import bench_variables
 
-    params = load_vehicle(ego.vehicle).parameters
-    length, width = params["length"], params["width"]
+    params = load_vehicle(ego.vehicle).parameters  # what it leaves out has the plant's default
+    length, width = (params.get(k, bench_variables()[k].start) for k in ("length", "width"))
     box = corners(-0.5 * length, ego.y, 0.0, length, width)
     for a in actors:
         if intersect(box, corners(a.x, a.y, a.heading, a.length, a.width)):
