@@ -54,6 +54,17 @@ def _members(package: Path) -> dict[str, bytes]:
         return {n: z.read(n) for n in z.namelist()}
 
 
+def _ssv_values(ssv: ET.Element) -> dict[str, float]:
+    """Every parameter of a parameter set by name; a Boolean (abs_enabled) as 1.0 or 0.0."""
+    out = {}
+    for p in ssv.findall("ssv:Parameters/ssv:Parameter", NS):
+        (value,) = list(p)
+        text = value.get("value")
+        kind = value.tag.rsplit("}", 1)[-1]
+        out[p.get("name")] = float(text in ("true", "1")) if kind == "Boolean" else float(text)
+    return out
+
+
 def _connections(package: Path) -> list[tuple[str, str, str, float]]:
     """(direction, bench signal, plant variable, factor) as the package's annotation lists them."""
     root = ET.fromstring(_members(package)["SystemStructure.ssd"])
@@ -92,10 +103,7 @@ def test_the_package_validates_against_the_ssp_1_0_schema(package, fmu_path, tmp
     binding = component.find("ssd:ParameterBindings/ssd:ParameterBinding", NS)
     assert binding.get("source") == "resources/sedan.ssv"
     ssv = ET.fromstring(members["resources/sedan.ssv"])
-    values = {
-        p.get("name"): float(p.find("ssv:Real", NS).get("value"))
-        for p in ssv.findall("ssv:Parameters/ssv:Parameter", NS)
-    }
+    values = _ssv_values(ssv)
     # the sedan's parameters and the scenario's start: 25 m/s, front bumper (2.20 m ahead) at 0
     assert {k: values[k] for k in SEDAN} == SEDAN
     assert (values["v0"], values["x0"], values["y0"], values["yaw0"]) == (25.0, -2.2, 0.0, 0.0)
@@ -234,10 +242,7 @@ def test_a_scenario_with_its_own_plant_packs_that_fmu_and_the_maps_factors(bench
     assert links["steering_wheel_angle_cmd"] == ("veh_SteeringWheelAngleCmd", 1.0 / 16.0)
     assert links["vx"] == ("veh_Vx", 1.0)
     ssv = ET.fromstring(members["resources/sedan.ssv"])
-    values = {
-        p.get("name"): float(p.find("ssv:Real", NS).get("value"))
-        for p in ssv.findall("ssv:Parameters/ssv:Parameter", NS)
-    }
+    values = _ssv_values(ssv)
     assert values["veh_V0"] == 25.0 and values["veh_SteeringRatio"] == 1.0
     assert values["veh_Mass"] == SEDAN["mass"]
     _check(bench, run_ecos(bench, out, "sedan"), _compared(bench, out), "Ecos, renamed FMU")
