@@ -22,6 +22,7 @@ COMMANDS: tuple[str, ...] = (
     "mil.cmd_trace",
     "mil.cmd_protocols",
     "mil.bench",
+    "mil.cmd_scenario",
 )
 
 

@@ -40,7 +40,7 @@ from mil.collision import CollisionMonitor, Contact, EgoSample
 from mil.ego_measurement import ego_state
 from mil.errors import UserError
 from mil.scenario import Scenario
-from models.actors import Actor
+from models.actors import Actor, EgoView
 from models.driver import Driver
 from models.sensor import Detection, EgoPose, Sensor
 
@@ -253,8 +253,9 @@ def simulate(
         x_front = ego.x + geometry.cg_to_front * c
         pose = EgoPose(x_front, ego.y + geometry.cg_to_front * s, ego.yaw)
         gaps = [a.near_face_x() - x_front for a in actors]
+        view = EgoView(pose.x, pose.y, ego.yaw, math.hypot(ego.vx, ego.vy))
         for a, gap in zip(actors, gaps, strict=True):
-            a.update(t, gap)
+            a.update(t, gap, view)
         action = driver.step(t, gaps[i_primary] if i_primary is not None else math.inf)
         done = k >= n_steps or (config.stop_on_collision and monitor.contact is not None)
         if not done and k % ratio == 0:

@@ -20,7 +20,16 @@ from typing import Any
 import tomli_w
 
 from mil.errors import UserError
-from models.actors import ACTOR_TYPES, ActorEvent, ActorSpec, Trigger, half_extent_x
+from models.actors import (
+    ACTOR_TYPES,
+    SHAPES,
+    TRIGGER_KINDS,
+    ActorEvent,
+    ActorSpec,
+    Sync,
+    Trigger,
+    half_extent_x,
+)
 from models.driver import DriverAction, DriverSpec
 from models.road import FrictionZone, RoadSpec
 from models.sensor import SensorSpec
@@ -30,7 +39,8 @@ BUILTIN_DIR = Path(__file__).parent / "scenarios"
 FORMAT = 1
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]*$")
 _REQUIRED = object()
-_TRIGGER_KEYS = ("time", "gap")
+_TRIGGER_KEYS = TRIGGER_KINDS
+_TRIGGER_OPTIONS = ("point", "ego_offset", "along", "strict", "delay", "rising")
 
 
 @dataclass(frozen=True)
@@ -90,7 +100,7 @@ def _resolve(source: str | Path) -> Path:
         return BUILTIN_DIR / f"{source}.toml"
     if path.is_file():
         return path
-    if path.suffix == ".toml" or "/" in str(source):
+    if path.suffix in (".toml", ".xosc") or "/" in str(source):
         raise UserError(f"{source}: no such scenario file")
     raise UserError(
         f"unknown scenario {str(source)!r}: not a built-in ({', '.join(builtin_names())}) "
@@ -99,8 +109,27 @@ def _resolve(source: str | Path) -> Path:
 
 
 def load_scenario(source: str | Path, overrides: Mapping[str, object] | None = None) -> Scenario:
-    """The validated scenario from a built-in name or a TOML file, with `overrides` applied."""
+    """The validated scenario from a built-in name, a TOML file or an OpenSCENARIO file (`.xosc`,
+    whose parameters are overridden as `param.NAME` and whose ego is named by `osc.ego`), with
+    `overrides` applied. Every command that takes a scenario loads it here."""
+    raw, where = load_document(source, overrides)
+    return scenario_from_dict(raw, where)
+
+
+def load_document(
+    source: str | Path, overrides: Mapping[str, object] | None = None
+) -> tuple[dict[str, Any], str]:
+    """The raw scenario document (format v1, overrides applied) and the name errors use."""
     path = _resolve(source)
+    if path.suffix.lower() == ".xosc":
+        from mil.openscenario.importer import import_scenario, split_overrides
+
+        params, ego, rest = split_overrides(overrides)
+        raw = import_scenario(path, params, ego)
+        return (apply_overrides(raw, rest) if rest else raw), str(path)
+    for key in overrides or {}:
+        if key.startswith("param.") or key == "osc.ego":
+            raise UserError(f"--set {key}: only OpenSCENARIO (.xosc) scenarios take parameters")
     where = str(source) if path.parent == BUILTIN_DIR and str(source) == path.stem else str(path)
     try:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -110,7 +139,7 @@ def load_scenario(source: str | Path, overrides: Mapping[str, object] | None = N
         raise UserError(f"{where}: cannot be read: {exc}") from None
     if overrides:
         raw = apply_overrides(raw, overrides)
-    return scenario_from_dict(raw, where)
+    return raw, where
 
 
 def parse_set(items: Iterable[str]) -> dict[str, object]:
@@ -271,15 +300,53 @@ class _Checker:
                 raise self.fail(f"{full}.{i}", f"expected a table, got {_kind(item)}")
         return v
 
-    def trigger(self, value: Any, key: str, extra: Iterable[str] = ()) -> Trigger:
-        tbl = self.table(value, key, [*_TRIGGER_KEYS, *extra])
-        given = [k for k in _TRIGGER_KEYS if k in tbl]
+    def boolean(self, tbl: dict[str, Any], key: str, path: str, default: bool) -> bool:
+        v = tbl.get(key, default)
+        if not isinstance(v, bool):
+            raise self.fail(f"{path}.{key}", f"expected true or false, got {_kind(v)}")
+        return v
+
+    def point(self, tbl: dict[str, Any], key: str, path: str) -> tuple[float, float] | None:
+        v = tbl.get(key)
+        if v is None:
+            return None
+        ok = isinstance(v, list) and len(v) == 2
+        if not ok or any(isinstance(x, bool) or not isinstance(x, int | float) for x in v):
+            raise self.fail(f"{path}.{key}", f"expected [x, y] in m, got {_kind(v)}")
+        return (float(v[0]), float(v[1]))
+
+    def trigger(
+        self, value: Any, key: str, extra: Iterable[str] = (), ego_kinds: bool = False
+    ) -> Trigger:
+        kinds = _TRIGGER_KEYS if ego_kinds else ("time", "gap")
+        options = _TRIGGER_OPTIONS if ego_kinds else ()
+        tbl = self.table(value, key, [*kinds, *options, *extra])
+        given = [k for k in kinds if k in tbl]
         if len(given) != 1:
-            raise self.fail(key, "needs exactly one of time (s) or gap (m), e.g. { gap = 30.0 }")
+            names = ", ".join(kinds[:-1]) + f" or {kinds[-1]}"
+            raise self.fail(key, f"needs exactly one of {names}, e.g. {{ gap = 30.0 }}")
+        opts: dict[str, Any] = {
+            "strict": self.boolean(tbl, "strict", key, False),
+            "rising": self.boolean(tbl, "rising", key, False),
+            "delay": self.number(tbl, "delay", key, 0.0, lo=0.0),
+        }
+        if given[0] != "distance":
+            for k in ("point", "ego_offset", "along"):
+                if k in tbl:
+                    raise self.fail(f"{key}.{k}", "applies to distance triggers only")
         if given[0] == "time":
             t = self.number(tbl, "time", key, lo=0.0, hint="an event before the start (t = 0)")
-            return Trigger(time=t)
-        return Trigger(gap=self.number(tbl, "gap", key, lo=0.0, lo_open=True))
+            return Trigger(time=t, **opts)
+        if given[0] == "distance":
+            along = self.string(tbl, "along", key, "euclidean")
+            if along not in ("euclidean", "longitudinal"):
+                raise self.fail(f"{key}.along", f"must be euclidean or longitudinal, got {along!r}")
+            opts |= {
+                "point": self.point(tbl, "point", key),
+                "ego_offset": self.number(tbl, "ego_offset", key, 0.0),
+                "along": along,
+            }
+        return Trigger(**{given[0]: self.number(tbl, given[0], key, lo=0.0, lo_open=True)}, **opts)
 
 
 def _kind(v: Any) -> str:
@@ -430,12 +497,16 @@ def _actors(c: _Checker, top: dict[str, Any], duration: float) -> tuple[ActorSpe
     return tuple(out)
 
 
+_SHAPED = ["shape", "duration", "distance", "rate"]
+_LATERAL = ["lateral_shape", "lateral_duration", "lateral_distance", "lateral_accel"]
+
+
 def _event(c: _Checker, value: Any, path: str, duration: float, start_gap: float) -> ActorEvent:
-    actions = ["accel", "speed", "heading", "lateral_speed"]
-    tbl = c.table(value, path, ["when", *actions])
+    actions = ["accel", "speed", "heading", "lateral_speed", "y", "sync"]
+    tbl = c.table(value, path, ["when", *actions, *_SHAPED, *_LATERAL])
     if "when" not in tbl:
         raise c.fail(f"{path}.when", "missing (required), for example when = { time = 2.0 }")
-    when = c.trigger(tbl["when"], f"{path}.when")
+    when = c.trigger(tbl["when"], f"{path}.when", ego_kinds=True)
     if when.time is not None and when.time > duration:
         raise c.fail(f"{path}.when.time", f"{when.time:g} s is after the end ({duration:g} s)")
     if when.gap is not None and when.gap >= start_gap:
@@ -452,6 +523,60 @@ def _event(c: _Checker, value: Any, path: str, duration: float, start_gap: float
         speed=c.number(tbl, "speed", path, None, lo=0.0, hi=70.0),
         heading=c.number(tbl, "heading", path, None, lo=-2 * math.pi, hi=2 * math.pi),
         lateral_speed=c.number(tbl, "lateral_speed", path, None, lo=-20.0, hi=20.0),
+        **_shaped(c, tbl, path),
+        **_lateral(c, tbl, path),
+        sync=_sync(c, tbl["sync"], f"{path}.sync") if "sync" in tbl else None,
+    )
+
+
+def _one_of(c: _Checker, tbl: dict[str, Any], keys: list[str], path: str, what: str) -> str:
+    given = [k for k in keys if k in tbl]
+    if len(given) != 1:
+        raise c.fail(path, f"{what} needs exactly one of {', '.join(keys)}")
+    return given[0]
+
+
+def _shaped(c: _Checker, tbl: dict[str, Any], path: str) -> dict[str, Any]:
+    if not any(k in tbl for k in _SHAPED):
+        return {}
+    shape = c.string(tbl, "shape", path)
+    if shape not in SHAPES:
+        raise c.fail(f"{path}.shape", f"must be one of {', '.join(SHAPES)}, got {shape!r}")
+    if "speed" not in tbl or "accel" in tbl:
+        raise c.fail(f"{path}.shape", "a shaped speed change needs speed (the target), no accel")
+    key = _one_of(c, tbl, _SHAPED[1:], path, "a shaped speed change")
+    return {"shape": shape, key: c.number(tbl, key, path, lo=0.0, lo_open=True)}
+
+
+def _lateral(c: _Checker, tbl: dict[str, Any], path: str) -> dict[str, Any]:
+    if "y" not in tbl:
+        for k in _LATERAL:
+            if k in tbl:
+                raise c.fail(f"{path}.{k}", "applies with y (the lateral target) only")
+        return {}
+    shape = c.string(tbl, "lateral_shape", path, "linear")
+    if shape not in SHAPES:
+        raise c.fail(f"{path}.lateral_shape", f"must be one of {', '.join(SHAPES)}, got {shape!r}")
+    key = _one_of(c, tbl, _LATERAL[1:], path, "a lateral change to y")
+    if key == "lateral_accel" and shape == "linear":
+        raise c.fail(f"{path}.lateral_accel", "a linear lateral shape has no finite acceleration")
+    return {
+        "y": c.number(tbl, "y", path),
+        "lateral_shape": shape,
+        key: c.number(tbl, key, path, lo=0.0, lo_open=True),
+    }
+
+
+def _sync(c: _Checker, value: Any, path: str) -> Sync:
+    tbl = c.table(value, path, ["ego_x", "point", "ego_offset", "final_speed"])
+    point = c.point(tbl, "point", path)
+    if point is None:
+        raise c.fail(f"{path}.point", "missing (required): [x, y] the actor is timed to reach")
+    return Sync(
+        ego_x=c.number(tbl, "ego_x", path),
+        point=point,
+        ego_offset=c.number(tbl, "ego_offset", path, 0.0),
+        final_speed=c.number(tbl, "final_speed", path, None, lo=0.0, lo_open=True, hi=70.0),
     )
 
 
@@ -506,8 +631,31 @@ def _scenery(c: _Checker, top: dict[str, Any]) -> tuple[Scenery, ...]:
     return tuple(out)
 
 
-def _trigger_dict(t: Trigger) -> dict[str, float]:
-    return {"time": t.time} if t.time is not None else {"gap": t.gap}
+def _trigger_dict(t: Trigger) -> dict[str, Any]:
+    out: dict[str, Any] = {k: getattr(t, k) for k in TRIGGER_KINDS if getattr(t, k) is not None}
+    if t.distance is not None:
+        if t.point is not None:
+            out["point"] = list(t.point)
+        out |= {"ego_offset": t.ego_offset, "along": t.along}
+    out |= {k: getattr(t, k) for k in ("strict", "rising", "delay") if getattr(t, k)}
+    return out
+
+
+def _event_dict(e: ActorEvent) -> dict[str, Any]:
+    keys = ["accel", "speed", "heading", "lateral_speed", *_SHAPED, "y"]
+    d = _drop_none({"when": _trigger_dict(e.when), **{k: getattr(e, k) for k in keys}})
+    if e.y is not None:
+        d |= _drop_none({k: getattr(e, k) for k in _LATERAL})
+    if e.sync is not None:
+        d["sync"] = _drop_none(
+            {
+                "ego_x": e.sync.ego_x,
+                "point": list(e.sync.point),
+                "ego_offset": e.sync.ego_offset,
+                "final_speed": e.sync.final_speed,
+            }
+        )
+    return d
 
 
 def _drop_none(d: dict[str, Any]) -> dict[str, Any]:
@@ -571,18 +719,7 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         if a.visible is not None:
             d["visible"] = _trigger_dict(a.visible)
         if a.events:
-            d["event"] = [
-                _drop_none(
-                    {
-                        "when": _trigger_dict(e.when),
-                        "accel": e.accel,
-                        "speed": e.speed,
-                        "heading": e.heading,
-                        "lateral_speed": e.lateral_speed,
-                    }
-                )
-                for e in a.events
-            ]
+            d["event"] = [_event_dict(e) for e in a.events]
         actors.append(d)
     if actors:
         doc["actor"] = actors

@@ -7,6 +7,14 @@ falls to a value. An event may set an acceleration along the heading (negative: 
 unless `speed` is given; with `speed`: at |accel| until that speed), a new speed at once, a new
 heading, or a new lateral speed. Triggers are evaluated at the loop's communication points, so an
 event starts at most one communication step after the exact crossing.
+
+The motion program grows, for scenarios imported from OpenSCENARIO, by three shaped transitions
+(one mechanism: a profile that runs from the state at the event to a target): a speed profile
+(linear, cubic or sinusoidal over a duration, a distance or an average rate), a lateral profile
+(the footprint centre's y to a target, shaped, over a duration, a travelled distance or within a
+peak lateral acceleration; the footprint does not yaw) and a synchronisation that times the actor
+to reach a point when the ego reaches its own. Triggers may then also read the ego (time
+headway, time to collision, distance to a point), be strict, delayed or edge-triggered.
 """
 
 from __future__ import annotations
@@ -15,19 +23,97 @@ import math
 from dataclasses import dataclass, replace
 
 ACTOR_TYPES = ("car", "truck", "pedestrian", "cyclist", "object")
+SHAPES = ("linear", "cubic", "sinusoidal")
+TRIGGER_KINDS = ("time", "gap", "headway", "ttc", "distance")
+
+
+@dataclass(frozen=True)
+class EgoView:
+    """What an actor's triggers may read of the ego at a communication point."""
+
+    x_front: float  # road x of the middle of the front bumper
+    y_front: float
+    yaw: float
+    speed: float  # over ground, m/s
+
+    def point(self, behind_front: float) -> tuple[float, float]:
+        """A point on the ego's centre line `behind_front` metres behind its front bumper."""
+        return (
+            self.x_front - behind_front * math.cos(self.yaw),
+            self.y_front - behind_front * math.sin(self.yaw),
+        )
 
 
 @dataclass(frozen=True)
 class Trigger:
-    """Fires at `time` (s) or once the gap is at most `gap` (m); exactly one is set."""
+    """Fires at `time` (s), once the gap is at most `gap` (m), or (these read the ego) once the
+    ego's time headway to the actor (gap / ego speed) is at most `headway` (s), its time to
+    collision (gap / closing speed) at most `ttc` (s), or the distance from the ego point
+    `ego_offset` m behind its front bumper to `point` (or to the actor's centre) at most
+    `distance` (m, `along` euclidean or longitudinal). Exactly one kind is set. `strict` makes
+    the comparison strict (> time, < value); `delay` holds the firing that long after the
+    condition first holds; `rising` needs the condition to have been false at an earlier
+    evaluation.
+    """
 
     time: float | None = None
     gap: float | None = None
+    headway: float | None = None
+    ttc: float | None = None
+    distance: float | None = None
+    point: tuple[float, float] | None = None
+    ego_offset: float = 0.0
+    along: str = "euclidean"
+    strict: bool = False
+    delay: float = 0.0
+    rising: bool = False
+
+    @property
+    def reads_ego(self) -> bool:
+        return self.headway is not None or self.ttc is not None or self.distance is not None
+
+    @property
+    def plain(self) -> bool:
+        """A time or gap trigger with no option: the bench's original kinds."""
+        return not (self.reads_ego or self.strict or self.delay or self.rising)
 
     def fired(self, t: float, gap: float) -> bool:
         if self.time is not None:
-            return t >= self.time - 1e-9
-        return self.gap is not None and gap <= self.gap
+            return t > self.time + 1e-9 if self.strict else t >= self.time - 1e-9
+        return self.gap is not None and self._below(gap, self.gap)
+
+    def _below(self, value: float, limit: float) -> bool:
+        return value < limit if self.strict else value <= limit
+
+    def holds(self, t: float, gap: float, ego: EgoView | None, state: ActorState) -> bool:
+        """The condition itself (before `delay` and `rising`) at this communication point."""
+        if not self.reads_ego:
+            return self.fired(t, gap)
+        if ego is None:
+            raise ValueError("this trigger reads the ego: give the ego's state")
+        if self.headway is not None:
+            return ego.speed > 0.0 and self._below(gap / ego.speed, self.headway)
+        if self.ttc is not None:
+            closing = ego.speed * math.cos(ego.yaw) - state.vx
+            return closing > 0.0 and gap >= 0.0 and self._below(gap / closing, self.ttc)
+        px, py = self.point if self.point is not None else (state.x, state.y)
+        ex, ey = ego.point(self.ego_offset)
+        d = abs(px - ex) if self.along == "longitudinal" else math.hypot(px - ex, py - ey)
+        return self._below(d, self.distance)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class Sync:
+    """Time the actor to reach `point` (its centre, road x, y) when the ego point `ego_offset` m
+    behind its front bumper reaches road x `ego_x`. Without `final_speed` the actor's speed is
+    set at every communication point so that both arrive together at their current speeds; with
+    it, the actor keeps its motion until moving on at `final_speed` brings it there when the ego
+    arrives, then moves on at that speed (a timed start, as VRU targets are run)."""
+
+    ego_x: float
+    point: tuple[float, float]
+    ego_offset: float = 0.0
+    final_speed: float | None = None
 
 
 @dataclass(frozen=True)
@@ -37,6 +123,18 @@ class ActorEvent:
     speed: float | None = None  # m/s, target (with accel) or set at once
     heading: float | None = None  # rad, set at once
     lateral_speed: float | None = None  # m/s along road y, set at once
+    # with `speed`: reach it along `shape` over one of duration (s), distance (m), rate (m/s^2)
+    shape: str | None = None
+    duration: float | None = None
+    distance: float | None = None
+    rate: float | None = None
+    # the footprint centre's road y moves to `y` along `lateral_shape` over one of these
+    y: float | None = None
+    lateral_shape: str = "linear"
+    lateral_duration: float | None = None
+    lateral_distance: float | None = None
+    lateral_accel: float | None = None  # peak lateral acceleration, m/s^2
+    sync: Sync | None = None
 
 
 @dataclass(frozen=True)
@@ -66,6 +164,9 @@ class ActorState:
     lateral_speed: float
     accel: float = 0.0
     target_speed: float | None = None  # where the acceleration ends; None: it does not
+    speed_profile: Profile | None = None  # a shaped speed transition under way
+    lateral_profile: Profile | None = None  # a shaped lateral transition under way
+    travelled: float = 0.0  # m along the path since t = 0 (for distance-based profiles)
 
     @property
     def vx(self) -> float:
@@ -78,8 +179,72 @@ class ActorState:
         return self.speed * math.sin(self.heading) + self.lateral_speed
 
 
+@dataclass(frozen=True)
+class Profile:
+    """A shaped transition from `start` to `end` over `span`, measured in time from `t0` or in
+    travelled distance from `s0`."""
+
+    start: float
+    end: float
+    shape: str
+    span: float
+    t0: float | None = None
+    s0: float | None = None
+
+    def progress(self, t: float, travelled: float) -> float:
+        done = (t - self.t0) if self.t0 is not None else (travelled - self.s0)  # type: ignore
+        return min(1.0, max(0.0, done / self.span)) if self.span > 0.0 else 1.0
+
+    def value(self, p: float) -> float:
+        return self.start + (self.end - self.start) * shape_value(self.shape, p)
+
+
+def shape_value(shape: str, p: float) -> float:
+    """The transition shapes of OpenSCENARIO, 0 at p = 0 and 1 at p = 1."""
+    if shape == "linear":
+        return p
+    if shape == "cubic":
+        return p * p * (3.0 - 2.0 * p)
+    return 0.5 * (1.0 - math.cos(math.pi * p))
+
+
+def shape_slope(shape: str, p: float) -> float:
+    """d(shape_value)/dp."""
+    if shape == "linear":
+        return 1.0
+    if shape == "cubic":
+        return 6.0 * p * (1.0 - p)
+    return 0.5 * math.pi * math.sin(math.pi * p)
+
+
+def shape_integral(shape: str, p: float) -> float:
+    """The integral of shape_value from 0 to p."""
+    if shape == "linear":
+        return 0.5 * p * p
+    if shape == "cubic":
+        return p**3 - 0.5 * p**4
+    return 0.5 * p - math.sin(math.pi * p) / (2.0 * math.pi)
+
+
 def propagate(state: ActorState, h: float) -> ActorState:
-    """The state after `h` seconds of the current motion (exact for piecewise-constant accel)."""
+    """The state after `h` seconds of the current motion (exact for piecewise-constant accel and
+    for the shaped profiles)."""
+    if state.speed_profile is not None or state.lateral_profile is not None:
+        return _propagate_profiles(state, h)
+    s, v_end, reached = _constant_accel(state, h)
+    return replace(
+        state,
+        t=state.t + h,
+        x=state.x + s * math.cos(state.heading),
+        y=state.y + s * math.sin(state.heading) + state.lateral_speed * h,
+        speed=v_end,
+        accel=0.0 if reached else state.accel,
+        target_speed=None if reached else state.target_speed,
+    )
+
+
+def _constant_accel(state: ActorState, h: float) -> tuple[float, float, bool]:
+    """Distance, end speed and whether the target speed is reached, over `h` at `accel`."""
     a, v = state.accel, state.speed
     t_acc = h
     if a != 0.0 and state.target_speed is not None:
@@ -88,23 +253,106 @@ def propagate(state: ActorState, h: float) -> ActorState:
     v_end = v + a * t_acc
     reached = a != 0.0 and state.target_speed is not None and t_acc < h
     if reached:
-        v_end = state.target_speed
+        v_end = state.target_speed  # type: ignore[assignment]
         s += v_end * (h - t_acc)
+    return s, v_end, reached
+
+
+def _speed_step(state: ActorState, h: float) -> tuple[float, ActorState]:
+    """Distance along the heading over `h`, and the state's speed fields after it."""
+    prof = state.speed_profile
+    if prof is None:
+        s, v_end, reached = _constant_accel(state, h)
+        return s, replace(
+            state,
+            speed=v_end,
+            accel=0.0 if reached else state.accel,
+            target_speed=None if reached else state.target_speed,
+        )
+    T, dv = prof.span, prof.end - prof.start
+    p0, p1 = prof.progress(state.t, 0.0), prof.progress(state.t + h, 0.0)
+    s = prof.start * h + dv * T * (shape_integral(prof.shape, p1) - shape_integral(prof.shape, p0))
+    if p1 >= 1.0:
+        s += dv * (state.t + h - (prof.t0 + T))  # type: ignore[operator]  # at the end speed
+        return s, replace(state, speed=prof.end, accel=0.0, speed_profile=None)
+    accel = dv * shape_slope(prof.shape, p1) / T
+    return s, replace(state, speed=prof.value(p1), accel=accel)
+
+
+def _propagate_profiles(state: ActorState, h: float) -> ActorState:
+    s, moved = _speed_step(state, h)
+    v_end = moved.speed
+    travelled = state.travelled + s
+    x = state.x + s * math.cos(state.heading)
+    y_along = s * math.sin(state.heading)
+    lat = state.lateral_profile
+    if lat is None:
+        y = state.y + y_along + state.lateral_speed * h
+        return replace(moved, t=state.t + h, x=x, y=y, travelled=travelled)
+    p = lat.progress(state.t + h, travelled)
+    if p >= 1.0:
+        y, lateral_speed, lat_next = lat.end, 0.0, None
+    else:
+        rate = 1.0 / lat.span if lat.t0 is not None else v_end / lat.span
+        y, lateral_speed, lat_next = (
+            lat.value(p),
+            (lat.end - lat.start) * shape_slope(lat.shape, p) * rate,
+            lat,
+        )
     return replace(
-        state,
+        moved,
         t=state.t + h,
-        x=state.x + s * math.cos(state.heading),
-        y=state.y + s * math.sin(state.heading) + state.lateral_speed * h,
-        speed=v_end,
-        accel=0.0 if reached else a,
-        target_speed=None if reached else state.target_speed,
+        x=x,
+        y=y + y_along,
+        lateral_speed=lateral_speed,
+        lateral_profile=lat_next,
+        travelled=travelled,
     )
+
+
+def profile_span(shape: str, v0: float, v1: float, event: ActorEvent) -> float:
+    """The duration of a speed transition from v0 to v1 given by duration, distance or rate."""
+    if event.duration is not None:
+        return event.duration
+    if event.distance is not None:
+        mean = 0.5 * (v0 + v1)  # every shape is symmetric: the mean speed is the midpoint
+        return event.distance / mean if mean > 0.0 else 0.0
+    return abs(v1 - v0) / event.rate if event.rate else 0.0  # average rate
+
+
+def lateral_span(event: ActorEvent, delta: float) -> tuple[float, bool]:
+    """The lateral transition's span and whether it is a travelled distance (else a time)."""
+    if event.lateral_distance is not None:
+        return event.lateral_distance, True
+    if event.lateral_duration is not None:
+        return event.lateral_duration, False
+    a, d = event.lateral_accel or 0.0, abs(delta)
+    if event.lateral_shape == "cubic":  # peak |y''| = 6 d / T^2
+        return math.sqrt(6.0 * d / a), False
+    return math.pi * math.sqrt(d / (2.0 * a)), False  # sinusoidal: peak = pi^2 d / (2 T^2)
 
 
 def apply_event(state: ActorState, event: ActorEvent) -> ActorState:
     """The motion after `event` takes effect."""
+    state = _apply_basic(state, event)
+    if event.shape is not None and event.speed is not None:
+        span = profile_span(event.shape, state.speed, event.speed, event)
+        prof = Profile(state.speed, event.speed, event.shape, span, t0=state.t)
+        state = replace(state, accel=0.0, target_speed=None, speed_profile=prof)
+    if event.y is not None:
+        span, by_distance = lateral_span(event, event.y - state.y)
+        start = {"s0": state.travelled} if by_distance else {"t0": state.t}
+        prof = Profile(state.y, event.y, event.lateral_shape, span, **start)
+        state = replace(state, lateral_speed=0.0, lateral_profile=prof)
+    return state
+
+
+def _apply_basic(state: ActorState, event: ActorEvent) -> ActorState:
     accel, target, speed = state.accel, state.target_speed, state.speed
-    if event.accel is not None and event.speed is not None:
+    profile = state.speed_profile
+    if event.shape is not None:
+        pass  # a shaped speed change: apply_event starts its profile
+    elif event.accel is not None and event.speed is not None:
         diff = event.speed - speed
         accel = math.copysign(abs(event.accel), diff) if diff != 0.0 else 0.0
         target = event.speed if diff != 0.0 else None
@@ -115,8 +363,16 @@ def apply_event(state: ActorState, event: ActorEvent) -> ActorState:
         speed, accel, target = event.speed, 0.0, None
     heading = state.heading if event.heading is None else event.heading
     lateral = state.lateral_speed if event.lateral_speed is None else event.lateral_speed
+    touched = event.accel is not None or event.speed is not None
     return replace(
-        state, speed=speed, accel=accel, target_speed=target, heading=heading, lateral_speed=lateral
+        state,
+        speed=speed,
+        accel=accel,
+        target_speed=target,
+        heading=heading,
+        lateral_speed=lateral,
+        speed_profile=None if touched else profile,
+        lateral_profile=None if event.lateral_speed is not None else state.lateral_profile,
     )
 
 
@@ -141,22 +397,58 @@ class Actor:
         self._pending = list(range(len(spec.events)))
         self.revealed = spec.visible is None
         self.fired: list[tuple[float, int]] = []  # (time, event index)
+        self._since: dict[int, float] = {}  # event index: when its condition first held
+        self._was_false: set[int] = set()  # events whose rising-edge condition was false once
+        self._sync: Sync | None = None
 
     def near_face_x(self) -> float:
         """x of the footprint's face nearest to an ego coming from -x."""
         s = self.state
         return s.x - half_extent_x(self.spec.length, self.spec.width, s.heading)
 
-    def update(self, t: float, gap: float) -> None:
-        """Fire the events (in file order) and the reveal whose triggers hold at `t` and `gap`."""
+    def update(self, t: float, gap: float, ego: EgoView | None = None) -> None:
+        """Fire the events (in file order) and the reveal whose triggers hold at `t` and `gap`
+        (and `ego`, for the triggers that read it), then steer a synchronisation under way."""
         for i in list(self._pending):
             event = self.spec.events[i]
-            if event.when.fired(t, gap):
+            if self._fires(i, event.when, t, gap, ego):
                 self.state = apply_event(self.state, event)
                 self._pending.remove(i)
                 self.fired.append((t, i))
+                if event.sync is not None:
+                    self._sync = event.sync
         if not self.revealed and self.spec.visible is not None:
             self.revealed = self.spec.visible.fired(t, gap)
+        if self._sync is not None and ego is not None:
+            self._steer_sync(self._sync, ego)
+
+    def _fires(self, i: int, when: Trigger, t: float, gap: float, ego: EgoView | None) -> bool:
+        if when.plain:
+            return when.fired(t, gap)
+        holds = when.holds(t, gap, ego, self.state)
+        if when.rising and i not in self._was_false:
+            if not holds:
+                self._was_false.add(i)
+            return False
+        if holds and i not in self._since:
+            self._since[i] = t
+        return i in self._since and t >= self._since[i] + when.delay - 1e-9
+
+    def _steer_sync(self, sync: Sync, ego: EgoView) -> None:
+        st = self.state
+        d_master = sync.ego_x - ego.point(sync.ego_offset)[0]
+        c, s = math.cos(st.heading), math.sin(st.heading)
+        d_own = (sync.point[0] - st.x) * c + (sync.point[1] - st.y) * s
+        if d_master <= 0.0 or d_own <= 0.0 or ego.speed <= 0.0:
+            self._sync = None  # the master has arrived (or cannot): the action ends
+            return
+        if sync.final_speed is None:
+            speed = d_own * ego.speed / d_master
+        elif d_own * ego.speed >= sync.final_speed * d_master:
+            speed, self._sync = sync.final_speed, None
+        else:
+            return
+        self.state = replace(st, speed=speed, accel=0.0, target_speed=None, speed_profile=None)
 
     def advance(self, h: float) -> None:
         self.state = propagate(self.state, h)

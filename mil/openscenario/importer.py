@@ -1,0 +1,883 @@
+"""An OpenSCENARIO 1.0-1.3 scenario file mapped onto a format-v1 scenario document.
+
+The document is what `mil.scenario.scenario_from_dict` validates and `mil scenario show` prints.
+Anything outside the supported subset (docs/OPENSCENARIO.md) is refused before any run with
+`file:line: <Element>: reason`; nothing is approximated silently.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from lxml import etree
+
+from mil.errors import UserError
+from mil.openscenario.catalogs import Catalogs
+from mil.openscenario.params import Parameters, convert
+from mil.openscenario.road import Road, read_road
+from mil.openscenario.xml import Reader, child, children, only_child, parse, refuse
+
+EGO_NAMES = ("Ego", "ego", "hero")
+PARAM_PREFIX = "param."
+EGO_KEY = "osc.ego"  # the override that names the ego entity (`--ego NAME`)
+PROPERTY_PREFIX = "mil."
+_VEHICLE_TYPES = {
+    "car": "car",
+    "van": "car",
+    "truck": "truck",
+    "bus": "truck",
+    "trailer": "truck",
+    "semitrailer": "truck",
+    "bicycle": "cyclist",
+    "motorbike": "cyclist",
+}
+_PEDESTRIAN_TYPES = {"pedestrian": "pedestrian", "wheelchair": "pedestrian", "animal": "object"}
+_PRIVATE = ("LongitudinalAction", "LateralAction", "SynchronizeAction", "TeleportAction")
+_CONDITIONS = (
+    "SimulationTimeCondition",
+    "ParameterCondition",
+    "RelativeDistanceCondition",
+    "DistanceCondition",
+    "TimeHeadwayCondition",
+    "TimeToCollisionCondition",
+)
+_BELOW = {"lessThan": True, "lessOrEqual": False}
+_ABOVE = {"greaterThan": True, "greaterOrEqual": False, "equalTo": False}
+_SHAPES = {"linear": "linear", "cubic": "cubic", "sinusoidal": "sinusoidal"}
+
+
+@dataclass
+class Entity:
+    name: str
+    kind: str  # car, truck, pedestrian, cyclist, object, scenery
+    length: float
+    width: float
+    cx: float
+    cy: float
+    el: etree._Element
+    properties: dict[str, str] = field(default_factory=dict)
+    pose: tuple[float, float, float] | None = None  # reference point x, y and heading (world)
+    speed: float = 0.0
+
+
+def split_overrides(
+    overrides: Mapping[str, object] | None,
+) -> tuple[dict[str, object], str | None, dict[str, object]]:
+    """Parameter values (`param.NAME`), the ego's name (`osc.ego`) and the bench overrides."""
+    params: dict[str, object] = {}
+    ego: str | None = None
+    rest: dict[str, object] = {}
+    for key, value in (overrides or {}).items():
+        if key.startswith(PARAM_PREFIX):
+            params[key[len(PARAM_PREFIX) :]] = value
+        elif key == EGO_KEY:
+            ego = str(value)
+        else:
+            rest[key] = value
+    return params, ego, rest
+
+
+def import_scenario(path: Path, params: Mapping[str, object], ego: str | None) -> dict[str, Any]:
+    """The format-v1 document of an OpenSCENARIO scenario file with `params` set."""
+    return _Import(path, params, ego).document()
+
+
+def header_root(path: Path) -> etree._Element:
+    """The root of an OpenSCENARIO file, refused unless its FileHeader says 1.0 to 1.3."""
+    root = parse(path)
+    if root.tag != "OpenSCENARIO":
+        raise refuse(root, "not an OpenSCENARIO file (the root must be <OpenSCENARIO>)")
+    header = child(root, "FileHeader")
+    major, minor = header.get("revMajor"), header.get("revMinor")  # type: ignore[union-attr]
+    if major != "1" or minor not in ("0", "1", "2", "3"):
+        raise refuse(header, f"OpenSCENARIO {major}.{minor}: only 1.0 to 1.3 are supported")
+    return root
+
+
+def declare(root: etree._Element, values: Mapping[str, object], where: Path) -> Parameters:
+    """The file's ParameterDeclarations, each given value (from `--set param.NAME=V`) instead."""
+    params = Parameters()
+    reader = Reader(params)
+    declared = root.findall("ParameterDeclarations/ParameterDeclaration")
+    names = {d.get("name") for d in declared}
+    for unknown in sorted(set(values) - names):
+        known = ", ".join(sorted(n for n in names if n)) or "none"
+        raise UserError(f"{where}: --set param.{unknown}: no such parameter (declared: {known})")
+    for d in declared:
+        name, kind = d.get("name"), d.get("parameterType", "string")
+        try:
+            value = values[name] if name in values else reader.raw(d, "value")
+            params.values[name] = convert(kind, value)
+        except ValueError as exc:
+            raise refuse(d, f"parameter {name}: {exc}") from None
+    return params
+
+
+class _Import:
+    def __init__(self, path: Path, values: Mapping[str, object], ego: str | None) -> None:
+        self.path = path
+        self.root = header_root(path)
+        for tag, what in (("ParameterValueDistribution", "mil campaign run"), ("Catalog", "")):
+            el = self.root.find(tag)
+            if el is not None:
+                hint = f"; run it with `{what} {path}`" if what else "; reference its entries"
+                raise refuse(el, f"a {tag} file, not a scenario{hint}")
+        self.params = declare(self.root, values, path)
+        self.r = Reader(self.params)
+        self.catalogs = Catalogs(self.root, path.parent, self.r)
+        self.road = self._road()
+        self.entities: dict[str, Entity] = {}
+        self.events: dict[str, list[dict[str, Any]]] = {}
+        self.init_lateral: dict[str, dict[str, Any]] = {}
+        self.friction: float | None = None
+        self.ego_name = ego
+
+    # ---- top level
+    def document(self) -> dict[str, Any]:
+        self._entities()
+        board = child(self.root, "Storyboard")
+        init = child(board, "Init")
+        self._init(init, teleports=True)
+        ego = self.entities[self.ego_name]  # type: ignore[index]
+        self._frame(ego)
+        self._init(init, teleports=False)
+        for story in board.findall("Story"):
+            self._story(story)
+        for tag in children(board):
+            if tag.tag not in ("Init", "Story", "StopTrigger"):
+                raise refuse(tag, "not supported in a Storyboard")
+        duration = self._duration(board.find("StopTrigger"), board)
+        header = self.root.find("FileHeader")
+        doc: dict[str, Any] = {
+            "name": self.path.stem,
+            "description": header.get("description", "") if header is not None else "",
+            "duration": duration,
+            "road": {
+                "lane_width": self.road.lane_width,
+                "lanes_left": self.lanes_left,
+                "lanes_right": self.lanes_right,
+            },
+            "ego": {"speed": ego.speed, "y": self.ego_y},
+        }
+        if self.friction is not None:
+            doc["road"]["friction"] = self.friction
+        actors, scenery = [], []
+        for e in self.entities.values():
+            if e is ego:
+                continue
+            if e.pose is None:
+                raise refuse(e.el, f"entity {e.name} has no TeleportAction in the Init")
+            x, y = self._centre(e)
+            if e.kind == "scenery":
+                scenery.append(
+                    {
+                        "name": e.name,
+                        "x": x,
+                        "y": y,
+                        "length": e.length,
+                        "width": e.width,
+                        "heading": e.pose[2],
+                    }
+                )
+                continue
+            a: dict[str, Any] = {
+                "name": e.name,
+                "type": e.kind,
+                "length": e.length,
+                "width": e.width,
+                "x": x,
+                "y": y,
+                "heading": e.pose[2],
+                "speed": e.speed,
+            }
+            lateral = self.init_lateral.get(e.name, {})
+            a.update({k: v for k, v in lateral.items() if k != "end"})
+            events = list(self.events.get(e.name, []))
+            if "end" in lateral:
+                events.insert(0, lateral["end"])
+            if events:
+                a["event"] = events
+            _apply_properties(a, e)
+            actors.append(a)
+        if actors:
+            doc["actor"] = actors
+        if scenery:
+            doc["scenery"] = scenery
+        _apply_properties(doc, ego, ego=True)
+        return doc
+
+    def _road(self) -> Road:
+        net = child(self.root, "RoadNetwork")
+        logic = child(net, "LogicFile", required=False)  # type: ignore[arg-type]
+        if logic is None:
+            raise refuse(net, "no <LogicFile>: the bench needs the OpenDRIVE road for its lanes")
+        return read_road((self.path.parent / self.r.string(logic, "filepath")).resolve())
+
+    # ---- entities
+    def _entities(self) -> None:
+        ents = child(self.root, "Entities")
+        for obj in children(ents):  # type: ignore[arg-type]
+            if obj.tag != "ScenarioObject":
+                raise refuse(obj, "not supported (supported entities: ScenarioObject)")
+            name = self.r.string(obj, "name")
+            self.entities[name] = self._entity(obj, name)
+        if self.ego_name is None:
+            found = [n for n in EGO_NAMES if n in self.entities]
+            if not found:
+                names = ", ".join(self.entities)
+                raise refuse(
+                    ents,
+                    f"no ego: name an entity Ego, ego or hero, or give --ego NAME "
+                    f"(entities: {names})",
+                )
+            self.ego_name = found[0]
+        elif self.ego_name not in self.entities:
+            raise refuse(
+                ents, f"--ego {self.ego_name}: no such entity ({', '.join(self.entities)})"
+            )
+
+    def _entity(self, obj: etree._Element, name: str) -> Entity:
+        kinds = ("Vehicle", "Pedestrian", "MiscObject", "CatalogReference")
+        body = [c for c in children(obj) if c.tag != "ObjectController"]
+        if len(body) != 1 or body[0].tag not in kinds:
+            raise refuse(body[0] if body else obj, f"not supported (supported: {', '.join(kinds)})")
+        el, reader = body[0], self.r
+        if el.tag == "CatalogReference":
+            el, reader = self.catalogs.entry(el, self.r)
+            if el.tag not in kinds[:3]:
+                raise refuse(el, f"a {el.tag} entry is not an entity")
+        controller = obj.find("ObjectController")
+        if controller is not None and name not in (self.ego_name or "", *EGO_NAMES):
+            raise refuse(
+                controller,
+                "controllers on other road users are not supported (they follow their actions)",
+            )
+        if el.tag == "Vehicle":
+            cat = reader.string(el, "vehicleCategory")
+            kind = _VEHICLE_TYPES.get(cat)
+            if kind is None:
+                raise refuse(
+                    el, f"vehicleCategory {cat!r} is not supported ({', '.join(_VEHICLE_TYPES)})"
+                )
+        elif el.tag == "Pedestrian":
+            cat = reader.string(el, "pedestrianCategory", "pedestrian")
+            kind = _PEDESTRIAN_TYPES.get(cat)
+            if kind is None:
+                raise refuse(el, f"pedestrianCategory {cat!r} is not supported")
+        else:
+            kind = "scenery" if reader.string(el, "miscObjectCategory") == "building" else "object"
+        box = child(el, "BoundingBox")
+        centre, dims = child(box, "Center"), child(box, "Dimensions")  # type: ignore[arg-type]
+        props = {
+            reader.string(p, "name"): reader.string(p, "value")
+            for p in el.findall("Properties/Property")
+            if (p.get("name") or "").startswith(PROPERTY_PREFIX)
+        }
+        return Entity(
+            name,
+            kind,
+            reader.number(dims, "length"),
+            reader.number(dims, "width"),
+            reader.number(centre, "x"),
+            reader.number(centre, "y"),
+            obj,
+            props,
+        )
+
+    # ---- positions and the road frame
+    def _frame(self, ego: Entity) -> None:
+        if ego.pose is None:
+            raise refuse(ego.el, f"the ego {ego.name} has no TeleportAction in the Init")
+        x, y, h = ego.pose
+        if h != 0.0:
+            raise refuse(ego.el, f"the ego must start along the road (heading 0), got {h:g}")
+        lane = self.road.lane_at(y + ego.cy)
+        if lane is None:
+            raise refuse(ego.el, f"the ego (y = {y + ego.cy:g}) is not on a driving lane")
+        self.x_front = x + (ego.cx + 0.5 * ego.length)
+        self.ego_lane = lane
+        self.ego_offset = ego.cx + 0.5 * ego.length  # its reference point behind its front
+        self.ego_y = y + ego.cy - lane.centre
+        centres = [ln.centre for ln in self.road.lanes.values()]
+        self.lanes_left = sum(c > lane.centre for c in centres)
+        self.lanes_right = sum(c < lane.centre for c in centres)
+
+    def _bench(self, x: float, y: float) -> tuple[float, float]:
+        return x - self.x_front, y - self.ego_lane.centre
+
+    def _centre(self, e: Entity) -> tuple[float, float]:
+        x, y, h = e.pose  # type: ignore[misc]
+        return self._bench(
+            x + e.cx * math.cos(h) - e.cy * math.sin(h), y + e.cx * math.sin(h) + e.cy * math.cos(h)
+        )
+
+    def _position(self, el: etree._Element) -> tuple[float, float, float]:
+        """World x, y, heading of a Position element's reference point."""
+        kinds = (
+            "WorldPosition",
+            "RelativeWorldPosition",
+            "RelativeObjectPosition",
+            "LanePosition",
+            "RelativeLanePosition",
+        )
+        p = only_child(el, kinds, "position")
+        r = self.r
+        if p.tag == "WorldPosition":
+            for k in ("p", "r"):
+                if r.number(p, k, 0.0) != 0.0:
+                    raise refuse(p, f"{k} (pitch/roll) must be 0 on a flat road")
+            return r.number(p, "x"), r.number(p, "y"), r.number(p, "h", 0.0)
+        if p.tag == "LanePosition":
+            self._check_road(p)
+            lane = self._lane(p, int(r.number(p, "laneId")))
+            x = self.road.x0 + r.number(p, "s")
+            return x, lane.centre + r.number(p, "offset", 0.0), self._orientation(p, 0.0)
+        ref = self._placed(p, r.string(p, "entityRef"))
+        if p.tag == "RelativeWorldPosition":
+            return (
+                ref[0] + r.number(p, "dx"),
+                ref[1] + r.number(p, "dy"),
+                self._orientation(p, ref[2]),
+            )
+        if p.tag == "RelativeObjectPosition":
+            dx, dy, h = r.number(p, "dx"), r.number(p, "dy"), ref[2]
+            x = ref[0] + dx * math.cos(h) - dy * math.sin(h)
+            return x, ref[1] + dx * math.sin(h) + dy * math.cos(h), self._orientation(p, h)
+        if p.get("dsLane") is not None:
+            raise refuse(p, "dsLane is not supported (give ds)")
+        lane = self.road.lane_at(ref[1])
+        if lane is None:
+            raise refuse(p, f"{r.string(p, 'entityRef')} is not on a driving lane")
+        target = self._lane(p, step_lane(lane.id, int(r.number(p, "dLane"))))
+        return (
+            ref[0] + r.number(p, "ds", 0.0),
+            target.centre + r.number(p, "offset", 0.0),
+            self._orientation(p, 0.0),
+        )
+
+    def _lane(self, el: etree._Element, lane_id: int) -> Any:
+        try:
+            return self.road.lane(lane_id)
+        except ValueError as exc:
+            raise refuse(el, str(exc)) from None
+
+    def _check_road(self, p: etree._Element) -> None:
+        road_id = self.r.string(p, "roadId")
+        if road_id != self.road.id:
+            raise refuse(p, f"roadId {road_id!r}: the road file has road {self.road.id!r} only")
+
+    def _orientation(self, p: etree._Element, base: float) -> float:
+        o = p.find("Orientation")
+        if o is None:
+            return base
+        for k in ("p", "r"):
+            if self.r.number(o, k, 0.0) != 0.0:
+                raise refuse(o, f"{k} (pitch/roll) must be 0 on a flat road")
+        h = self.r.number(o, "h", 0.0)
+        return h if self.r.string(o, "type", "relative") == "absolute" else base + h
+
+    def _placed(self, el: etree._Element, name: str) -> tuple[float, float, float]:
+        e = self.entities.get(name)
+        if e is None:
+            raise refuse(el, f"no entity {name!r}")
+        if e.pose is None:
+            raise refuse(el, f"{name} is not placed yet (its TeleportAction must come first)")
+        return e.pose
+
+    # ---- init
+    def _init(self, init: etree._Element, teleports: bool) -> None:
+        """The Init's placements (first pass: they fix the road frame), then the rest."""
+        actions = child(init, "Actions")
+        for el in children(actions):  # type: ignore[arg-type]
+            if el.tag == "GlobalAction":
+                if not teleports:
+                    self._global(el, init=True)
+            elif el.tag == "Private":
+                name = self.r.string(el, "entityRef")
+                if name not in self.entities:
+                    raise refuse(el, f"no entity {name!r}")
+                for pa in children(el):
+                    if (pa.find("TeleportAction") is not None) == teleports:
+                        self._init_private(pa, self.entities[name])
+            else:
+                raise refuse(el, "not supported in the Init (GlobalAction, Private)")
+
+    def _init_private(self, pa: etree._Element, e: Entity) -> None:
+        ego = e.name == self.ego_name
+        kinds = _PRIVATE + (("ActivateControllerAction", "ControllerAction") if ego else ())
+        act = only_child(pa, kinds, "private action")
+        if act.tag == "TeleportAction":
+            e.pose = self._position(child(act, "Position"))  # type: ignore[arg-type]
+        elif act.tag in ("ActivateControllerAction", "ControllerAction"):
+            return  # the bench's controller drives the ego
+        elif act.tag == "LongitudinalAction":
+            speed = only_child(act, ["SpeedAction"], "longitudinal action in the Init")
+            dyn = child(speed, "SpeedActionDynamics")
+            target = self._speed_target(speed, e, init=True)
+            if self.r.string(dyn, "dynamicsShape") == "step" or ego:  # type: ignore[arg-type]
+                if self.r.string(dyn, "dynamicsShape") != "step":  # type: ignore[arg-type]
+                    raise refuse(dyn, "the ego's initial speed must be a step")  # type: ignore
+                e.speed = target
+            else:
+                self.events.setdefault(e.name, []).append(
+                    {"when": {"time": 0.0}, **self._speed_change(dyn, target, e)}  # type: ignore
+                )
+        elif ego:
+            raise refuse(
+                act,
+                "the bench's controller drives the ego: only its position, speed "
+                "and controller are read in the Init",
+            )
+        elif act.tag == "LateralAction":
+            change = self._lateral(act, e)
+            if change.get("lateral_shape") == "linear" and "lateral_duration" in change:
+                y0 = self._centre(e)[1] if e.pose is not None else None
+                if y0 is None:
+                    raise refuse(act, f"{e.name}: its TeleportAction must come first")
+                rate = (change["y"] - y0) / change["lateral_duration"]
+                self.init_lateral[e.name] = {
+                    "lateral_speed": rate,
+                    "end": {"when": {"time": change["lateral_duration"]}, "lateral_speed": 0.0},
+                }
+            else:
+                self.events.setdefault(e.name, []).append({"when": {"time": 0.0}, **change})
+        else:
+            raise refuse(
+                act, "not supported in the Init (TeleportAction, SpeedAction, LateralAction)"
+            )
+
+    def _global(self, el: etree._Element, init: bool) -> None:
+        env_action = only_child(el, ["EnvironmentAction"], "global action")
+        if not init:
+            raise refuse(
+                env_action, "friction changes during the run are not supported (Init only)"
+            )
+        env = only_child(env_action, ["Environment", "CatalogReference"], "environment")
+        if env.tag == "CatalogReference":
+            env, _ = self.catalogs.entry(env, self.r)
+        cond = env.find("RoadCondition")
+        if cond is not None:
+            self.friction = self.r.number(cond, "frictionScaleFactor")
+
+    # ---- story
+    def _story(self, story: etree._Element) -> None:
+        if story.find("ParameterDeclarations") is not None:
+            raise refuse(
+                story.find("ParameterDeclarations"),
+                "story parameters are not supported (declare them at the top)",
+            )
+        for act in children(story):
+            if act.tag != "Act":
+                raise refuse(act, "not supported in a Story (Act)")
+            act_stop = act.find("StopTrigger")
+            if act_stop is not None and act_stop.find("ConditionGroup") is not None:
+                raise refuse(act_stop, "an Act's StopTrigger is not supported")
+            start = self._act_start(act.find("StartTrigger"))
+            for group in children(act):
+                if group.tag == "ManeuverGroup":
+                    self._group(group, start)
+
+    def _act_start(self, trig: etree._Element | None) -> tuple[float, bool]:
+        """When the act starts: a simulation time and whether it is strict (> rather than >=)."""
+        if trig is None:
+            return 0.0, False
+        conds = trig.findall("ConditionGroup/Condition")
+        if len(conds) != 1 or conds[0].find("ByValueCondition/SimulationTimeCondition") is None:
+            raise refuse(trig, "an Act's StartTrigger must be one SimulationTimeCondition")
+        stc = conds[0].find("ByValueCondition/SimulationTimeCondition")
+        rule = self.r.string(stc, "rule")
+        if rule not in _ABOVE:
+            raise refuse(
+                stc,
+                f"rule {rule!r}: an act starts once the time is reached "
+                "(greaterThan, greaterOrEqual)",
+            )
+        return self.r.number(stc, "value"), _ABOVE[rule]
+
+    def _group(self, group: etree._Element, start: tuple[float, bool]) -> None:
+        if self.r.number(group, "maximumExecutionCount", 1) != 1:
+            raise refuse(group, "maximumExecutionCount must be 1")
+        names = [self.r.string(e, "entityRef") for e in group.findall("Actors/EntityRef")]
+        for m in children(group):
+            if m.tag == "Actors":
+                continue
+            reader = self.r
+            if m.tag == "CatalogReference":
+                m, reader = self.catalogs.entry(m, self.r)
+            if m.tag != "Maneuver":
+                raise refuse(m, "not supported in a ManeuverGroup (Maneuver, CatalogReference)")
+            for event in m.findall("Event"):
+                self._event(event, names, start, reader)
+
+    def _event(
+        self, event: etree._Element, names: list[str], start: tuple[float, bool], reader: Reader
+    ) -> None:
+        saved, self.r = self.r, reader
+        try:
+            if self.r.number(event, "maximumExecutionCount", 1) != 1:
+                raise refuse(event, "maximumExecutionCount must be 1")
+            for name in names:
+                if name == self.ego_name:
+                    raise refuse(
+                        event, f"an action on the ego {name}: the bench's controller drives it"
+                    )
+                if name not in self.entities:
+                    raise refuse(event, f"no entity {name!r}")
+                when = self._trigger(child(event, "StartTrigger"), self.entities[name], start)
+                for action in event.findall("Action"):
+                    body = only_child(action, ["PrivateAction", "GlobalAction"], "action")
+                    if body.tag == "GlobalAction":
+                        self._global(body, init=False)
+                    change = self._private(body, self.entities[name])
+                    if when is not None:
+                        self.events.setdefault(name, []).append({"when": when, **change})
+        finally:
+            self.r = saved
+
+    def _private(self, pa: etree._Element, e: Entity) -> dict[str, Any]:
+        act = only_child(pa, _PRIVATE[:3], "private action")
+        if act.tag == "LongitudinalAction":
+            speed = only_child(act, ["SpeedAction"], "longitudinal action")
+            dyn = child(speed, "SpeedActionDynamics")
+            return self._speed_change(dyn, self._speed_target(speed, e, init=False), e)  # type: ignore
+        if act.tag == "LateralAction":
+            return self._lateral(act, e)
+        return {"sync": self._sync(act, e)}
+
+    # ---- actions
+    def _speed_target(self, speed: etree._Element, e: Entity, init: bool) -> float:
+        target = only_child(
+            child(speed, "SpeedActionTarget"),
+            ["AbsoluteTargetSpeed", "RelativeTargetSpeed"],
+            "speed target",
+        )  # type: ignore[arg-type]
+        if target.tag == "AbsoluteTargetSpeed":
+            return self.r.number(target, "value")
+        ref = self.entities.get(self.r.string(target, "entityRef"))
+        if not init or ref is None or self.r.boolean(target, "continuous", False):
+            raise refuse(
+                target,
+                "relative speed targets are supported in the Init only, to a "
+                "placed entity, not continuous",
+            )
+        value = self.r.number(target, "value")
+        kind = self.r.string(target, "speedTargetValueType", "delta")
+        return ref.speed + value if kind == "delta" else ref.speed * value
+
+    def _speed_change(self, dyn: etree._Element, target: float, e: Entity) -> dict[str, Any]:
+        shape = self.r.string(dyn, "dynamicsShape")
+        if shape == "step":
+            return {"speed": target}
+        if shape not in _SHAPES:
+            raise refuse(
+                dyn, f"dynamicsShape {shape!r} is not supported (step, linear, cubic, sinusoidal)"
+            )
+        dim, value = self.r.string(dyn, "dynamicsDimension"), self.r.number(dyn, "value")
+        if shape == "linear" and dim == "rate":
+            if target == 0.0:
+                return {"accel": -value}  # the bench's "brake to standstill"
+            # the bench uses |accel| towards the target; the sign is written as a TOML file would
+            return {"accel": -value if target < e.speed else value, "speed": target}
+        keys = {"time": "duration", "distance": "distance", "rate": "rate"}
+        if dim not in keys:
+            raise refuse(dyn, f"dynamicsDimension {dim!r} is not supported (time, distance, rate)")
+        return {"speed": target, "shape": shape, keys[dim]: value}
+
+    def _lateral(self, act: etree._Element, e: Entity) -> dict[str, Any]:
+        lat = only_child(act, ["LaneChangeAction", "LaneOffsetAction"], "lateral action")
+        if e.pose is None:
+            raise refuse(lat, f"{e.name} is not placed (no TeleportAction in the Init)")
+        if lat.tag == "LaneChangeAction":
+            dyn = child(lat, "LaneChangeActionDynamics")
+            target = only_child(
+                child(lat, "LaneChangeTarget"),
+                ["AbsoluteTargetLane", "RelativeTargetLane"],
+                "lane change target",
+            )  # type: ignore
+            if target.tag == "AbsoluteTargetLane":
+                lane = self._lane(target, int(self.r.number(target, "value")))
+            else:
+                ref = self.r.string(target, "entityRef")
+                if ref == self.ego_name:
+                    raise refuse(
+                        target,
+                        "a lane relative to the ego: the ego's lane is not known "
+                        "before the run (give AbsoluteTargetLane)",
+                    )
+                pose = self._placed(target, ref)
+                here = self.road.lane_at(pose[1])
+                if here is None:
+                    raise refuse(target, f"{ref} is not on a driving lane")
+                step = int(self.r.number(target, "value"))
+                step = step if math.cos(pose[2]) >= 0 else -step  # to its left: +1
+                lane = self._lane(target, step_lane(here.id, step))
+            y = self._bench(0.0, lane.centre + self.r.number(lat, "targetLaneOffset", 0.0))[1]
+            shape = self.r.string(dyn, "dynamicsShape")  # type: ignore[arg-type]
+            dim = self.r.string(dyn, "dynamicsDimension")  # type: ignore[arg-type]
+            if shape not in _SHAPES or dim not in ("time", "distance"):
+                raise refuse(
+                    dyn,
+                    f"{shape} by {dim}: lane changes are linear, cubic or "  # type: ignore
+                    "sinusoidal by time or distance",
+                )
+            key = "lateral_duration" if dim == "time" else "lateral_distance"
+            return {"y": y, "lateral_shape": shape, key: self.r.number(dyn, "value")}  # type: ignore
+        dyn = child(lat, "LaneOffsetActionDynamics")
+        target = only_child(
+            child(lat, "LaneOffsetTarget"), ["AbsoluteTargetLaneOffset"], "lane offset target"
+        )  # type: ignore[arg-type]
+        here = self.road.lane_at(e.pose[1])
+        if here is None:
+            raise refuse(target, f"{e.name} is not on a driving lane")
+        shape = self.r.string(dyn, "dynamicsShape")  # type: ignore[arg-type]
+        acc = self.r.number(dyn, "maxLateralAcc", None)  # type: ignore[arg-type]
+        if shape not in ("cubic", "sinusoidal") or acc is None:
+            raise refuse(dyn, "a lane offset needs a cubic or sinusoidal shape and maxLateralAcc")  # type: ignore
+        y = self._bench(0.0, here.centre + self.r.number(target, "value"))[1]
+        return {"y": y, "lateral_shape": shape, "lateral_accel": acc}
+
+    def _sync(self, act: etree._Element, e: Entity) -> dict[str, Any]:
+        master = self.r.string(act, "masterEntityRef")
+        if master != self.ego_name:
+            raise refuse(act, f"masterEntityRef {master!r}: only the ego can be the master")
+        mx, _, _ = self._position(child(act, "TargetPositionMaster"))  # type: ignore[arg-type]
+        px, py, _ = self._position(child(act, "TargetPosition"))  # type: ignore[arg-type]
+        h = e.pose[2]  # type: ignore[index]
+        point = self._bench(
+            px + e.cx * math.cos(h) - e.cy * math.sin(h),
+            py + e.cx * math.sin(h) + e.cy * math.cos(h),
+        )
+        sync: dict[str, Any] = {
+            "ego_x": self._bench(mx, 0.0)[0],
+            "point": list(point),
+            "ego_offset": self.ego_offset,
+        }
+        final = act.find("FinalSpeed")
+        if final is not None:
+            absolute = only_child(final, ["AbsoluteSpeed"], "final speed")
+            if absolute.find("SteadyState") is not None:
+                raise refuse(absolute, "SteadyState is not supported")
+            sync["final_speed"] = self.r.number(absolute, "value")
+        return sync
+
+    # ---- triggers
+    def _trigger(
+        self, trig: etree._Element, e: Entity, start: tuple[float, bool]
+    ) -> dict[str, Any] | None:
+        """The bench trigger of a StartTrigger for actor `e`; None: it can never fire."""
+        groups = trig.findall("ConditionGroup")
+        if len(groups) != 1 or len(groups[0].findall("Condition")) != 1:
+            raise refuse(
+                trig,
+                "one ConditionGroup with one Condition is supported (several "
+                "conditions: not supported yet)",
+            )
+        cond = groups[0].find("Condition")
+        when = self._condition(cond, e)  # type: ignore[arg-type]
+        if when is None:
+            return None
+        t0, strict = start
+        if "time" in when:
+            if t0 > when["time"] or (t0 == when["time"] and strict):
+                when = {**when, "time": t0, "strict": strict or when.get("strict", False)}
+        elif t0 > 0.0:
+            raise refuse(
+                trig,
+                "an act started after t = 0 with an event on a distance condition is not supported",
+            )
+        return when
+
+    def _condition(self, cond: etree._Element, e: Entity) -> dict[str, Any] | None:
+        r = self.r
+        edge = r.string(cond, "conditionEdge")
+        if edge not in ("none", "rising"):
+            raise refuse(cond, f"conditionEdge {edge!r} is not supported (none, rising)")
+        opts: dict[str, Any] = {}
+        if edge == "rising":
+            opts["rising"] = True
+        delay = r.number(cond, "delay", 0.0)
+        if delay:
+            opts["delay"] = delay
+        by = only_child(cond, ["ByValueCondition", "ByEntityCondition"], "condition")
+        if by.tag == "ByValueCondition":
+            c = only_child(by, _CONDITIONS[:2], "value condition")
+            if c.tag == "ParameterCondition":
+                return {"time": 0.0, **opts} if self._parameter_holds(c) else None
+            rule = self._rule(c, _ABOVE)
+            return {"time": r.number(c, "value"), **({"strict": True} if rule else {}), **opts}
+        refs = [r.string(x, "entityRef") for x in by.findall("TriggeringEntities/EntityRef")]
+        c = only_child(child(by, "EntityCondition"), _CONDITIONS[2:], "entity condition")  # type: ignore
+        strict = self._rule(c, _BELOW)
+        if strict:
+            opts["strict"] = True
+        if refs != [self.ego_name]:
+            raise refuse(
+                by, f"the triggering entity must be the ego alone, got {', '.join(refs) or 'none'}"
+            )
+        if c.tag == "DistanceCondition":
+            return self._distance(c, opts)
+        other = (
+            r.string(c.find("TimeToCollisionConditionTarget/EntityRef"), "entityRef")
+            if c.tag == "TimeToCollisionCondition"
+            else r.string(c, "entityRef")
+        )
+        if (
+            c.tag == "TimeToCollisionCondition"
+            and c.find("TimeToCollisionConditionTarget/EntityRef") is None
+        ):
+            raise refuse(c, "a time to collision to a position is not supported (an entity only)")
+        if other != e.name:
+            raise refuse(
+                c,
+                f"entityRef {other!r}: conditions between the ego and the actor that "
+                f"the event moves ({e.name}) are supported",
+            )
+        freespace = r.boolean(c, "freespace")
+        kind = self._distance_type(c)
+        value = r.number(c, "value")
+        if c.tag == "RelativeDistanceCondition":
+            if kind == "longitudinal" and freespace:
+                return {"gap": value, **opts}
+            if freespace:
+                raise refuse(
+                    c,
+                    "a freespace euclidean distance is not supported (longitudinal "
+                    "freespace, or between reference points)",
+                )
+            if (e.cx, e.cy) != (0.0, 0.0):
+                raise refuse(c, f"{e.name}'s reference point is not its bounding-box centre")
+            return {"distance": value, "ego_offset": self.ego_offset, "along": kind, **opts}
+        if not freespace or kind != "longitudinal":
+            raise refuse(c, "supported: freespace, longitudinal (the gap along the road)")
+        key = "headway" if c.tag == "TimeHeadwayCondition" else "ttc"
+        return {key: value, **opts}
+
+    def _distance(self, c: etree._Element, opts: dict[str, Any]) -> dict[str, Any]:
+        freespace, kind = self.r.boolean(c, "freespace"), self._distance_type(c)
+        if freespace and kind != "longitudinal":
+            raise refuse(
+                c,
+                "a freespace euclidean distance is not supported (longitudinal "
+                "freespace, or between reference points)",
+            )
+        x, y, _ = self._position(child(c, "Position"))  # type: ignore[arg-type]
+        return {
+            "distance": self.r.number(c, "value"),
+            "point": list(self._bench(x, y)),
+            "ego_offset": 0.0 if freespace else self.ego_offset,
+            "along": kind,
+            **opts,
+        }
+
+    def _distance_type(self, c: etree._Element) -> str:
+        cs = self.r.string(c, "coordinateSystem", "entity")
+        if cs not in ("entity", "road", "lane"):
+            raise refuse(c, f"coordinateSystem {cs!r} is not supported")
+        along = c.get("alongRoute")
+        if along is not None:
+            return "longitudinal" if self.r.boolean(c, "alongRoute") else "euclidean"
+        kind = self.r.string(c, "relativeDistanceType", "euclidianDistance")
+        names = {
+            "longitudinal": "longitudinal",
+            "euclidianDistance": "euclidean",
+            "euclideanDistance": "euclidean",
+        }
+        if kind not in names:
+            raise refuse(
+                c,
+                f"relativeDistanceType {kind!r} is not supported (longitudinal, euclidianDistance)",
+            )
+        return names[kind]
+
+    def _rule(self, c: etree._Element, allowed: dict[str, bool]) -> bool:
+        rule = self.r.string(c, "rule")
+        if rule not in allowed:
+            raise refuse(c, f"rule {rule!r} is not supported here ({', '.join(allowed)})")
+        return allowed[rule]
+
+    def _parameter_holds(self, c: etree._Element) -> bool:
+        name = self.r.string(c, "parameterRef")
+        try:
+            have = self.params.lookup(name)
+        except ValueError as exc:
+            raise refuse(c, str(exc)) from None
+        want = self.r.raw(c, "value")
+        if isinstance(have, int | float) and not isinstance(have, bool):
+            have, want = float(have), float(want)
+        elif isinstance(have, bool):
+            want = str(want) in ("true", "1") if not isinstance(want, bool) else want
+        ops = {
+            "equalTo": have == want,
+            "notEqualTo": have != want,
+        }
+        if isinstance(have, float):
+            ops |= {
+                "lessThan": have < want,
+                "greaterThan": have > want,
+                "lessOrEqual": have <= want,
+                "greaterOrEqual": have >= want,
+            }
+        rule = self.r.string(c, "rule")
+        if rule not in ops:
+            raise refuse(c, f"rule {rule!r} does not apply to this parameter")
+        return ops[rule]
+
+    def _duration(self, stop: etree._Element | None, board: etree._Element) -> float:
+        if stop is None:
+            raise refuse(
+                board,
+                "no StopTrigger: the bench needs the run's length (a SimulationTimeCondition)",
+            )
+        duration = None
+        for group in stop.findall("ConditionGroup"):
+            conds = group.findall("Condition")
+            time = [c.find("ByValueCondition/SimulationTimeCondition") for c in conds]
+            if len(conds) == 1 and time[0] is not None:
+                self._rule(time[0], _ABOVE)
+                value = self.r.number(time[0], "value")
+                duration = value if duration is None else min(duration, value)
+            elif not all(
+                c.find("ByEntityCondition/EntityCondition/CollisionCondition") is not None
+                for c in conds
+            ):
+                raise refuse(
+                    group,
+                    "a StopTrigger group must be one SimulationTimeCondition or "
+                    "CollisionConditions (a run ends at the first contact)",
+                )
+        if duration is None:
+            raise refuse(stop, "the StopTrigger needs a SimulationTimeCondition (the run's length)")
+        return duration
+
+
+def step_lane(lane_id: int, d: int) -> int:
+    """The lane `d` lanes to the left (+) of `lane_id` along the road; IDs skip 0."""
+    new = lane_id + d
+    if lane_id < 0 <= new:
+        new += 1
+    elif lane_id > 0 >= new:
+        new -= 1
+    return new
+
+
+def _apply_properties(target: dict[str, Any], e: Entity, ego: bool = False) -> None:
+    """`mil.*` properties set bench keys that OpenSCENARIO lacks (sensor, occlusion, vehicle)."""
+    for name, text in sorted(e.properties.items()):
+        path = name[len(PROPERTY_PREFIX) :].split(".")
+        if ego and path == ["vehicle"]:
+            path = ["ego", "vehicle"]
+        try:
+            value: Any = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text
+        node = target
+        for part in path[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise refuse(e.el, f"property {name}: {part} is not a table")
+        node[path[-1]] = value
