@@ -54,6 +54,17 @@ def default_db(campaign: Campaign) -> Path:
     return Path("results") / "campaigns" / f"{campaign.name}.sqlite"
 
 
+def _load(source: str) -> Campaign:
+    """A campaign file, a built-in campaign or an OpenSCENARIO ParameterValueDistribution."""
+    if source.lower().endswith(".xosc"):
+        from mil.openscenario.distribution import load_distribution
+
+        if not Path(source).is_file():
+            raise UserError(f"{source}: no such file")
+        return load_distribution(Path(source).resolve())
+    return load_campaign(source)
+
+
 def _run(args: argparse.Namespace) -> int:
     from mil.campaign.execute import run_campaign
     from mil.campaign.store import Store
@@ -63,7 +74,7 @@ def _run(args: argparse.Namespace) -> int:
             raise UserError(f"{flag}: must be >= 1, got {value}")
     if args.time_limit is not None and not args.time_limit > 0:
         raise UserError(f"--time-limit: must be > 0, got {args.time_limit}")
-    campaign = load_campaign(args.campaign)
+    campaign = _load(args.campaign)
     time_limit = campaign.time_limit if args.time_limit is None else args.time_limit
     store = Store(args.db or default_db(campaign))
     store.begin(campaign)
@@ -152,7 +163,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sub = p.add_subparsers(dest="campaign_command", required=True)
 
     r = sub.add_parser("run", help="run a campaign file or built-in campaign (resumes)")
-    r.add_argument("campaign", metavar="FILE|NAME")
+    r.add_argument(
+        "campaign",
+        metavar="FILE|NAME",
+        help="campaign TOML, built-in name, or an OpenSCENARIO ParameterValueDistribution (.xosc)",
+    )
     r.add_argument("--db", help="results database (default results/campaigns/NAME.sqlite)")
     r.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
     where = r.add_mutually_exclusive_group()

@@ -34,7 +34,10 @@ def _run(args: argparse.Namespace) -> int:
     from mil.results import make_out_dir
     from mil.runner import run_scenario
 
-    scenario = load_scenario(args.scenario, parse_set(args.set))
+    overrides = parse_set(args.set)
+    if args.ego:
+        overrides["osc.ego"] = args.ego
+    scenario = load_scenario(args.scenario, overrides)
     out = make_out_dir(Path(args.out) if args.out else Path("results") / scenario.name)
     result = run_scenario(scenario, profile=args.profile, out_dir=out, plots=not args.no_plots)
     if args.json:
@@ -71,7 +74,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("run", help="run one scenario (a built-in name or a TOML file)")
+    p = subparsers.add_parser("run", help="run one scenario (a built-in name, TOML or .xosc)")
     p.add_argument(
         "scenario", metavar="SCENARIO", help="built-in name (see `mil scenarios`) or file"
     )
@@ -82,7 +85,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="append",
         default=[],
         metavar="K=V",
-        help="override a scenario value by dotted path, e.g. ego.speed=20 (repeatable)",
+        help="override a scenario value by dotted path, e.g. ego.speed=20, or an OpenSCENARIO "
+        "parameter as param.NAME=V (repeatable)",
+    )
+    p.add_argument(
+        "--ego", metavar="NAME", help="OpenSCENARIO: the ego entity (default Ego, ego or hero)"
     )
     p.add_argument(
         "--profile", default="paper", metavar="NAME", help="controller profile (default paper)"

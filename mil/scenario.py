@@ -323,8 +323,10 @@ class _Checker:
         tbl = self.table(value, key, [*kinds, *options, *extra])
         given = [k for k in kinds if k in tbl]
         if len(given) != 1:
-            names = ", ".join(kinds[:-1]) + f" or {kinds[-1]}"
-            raise self.fail(key, f"needs exactly one of {names}, e.g. {{ gap = 30.0 }}")
+            more = ", or one of headway (s), ttc (s), distance (m)" if ego_kinds else ""
+            raise self.fail(
+                key, f"needs exactly one of time (s) or gap (m){more}, e.g. {{ gap = 30.0 }}"
+            )
         opts: dict[str, Any] = {
             "strict": self.boolean(tbl, "strict", key, False),
             "rising": self.boolean(tbl, "rising", key, False),

@@ -146,12 +146,12 @@ class _Import:
         ego = self.entities[self.ego_name]  # type: ignore[index]
         self._frame(ego)
         self._init(init, teleports=False)
-        for story in board.findall("Story"):
-            self._story(story)
         for tag in children(board):
             if tag.tag not in ("Init", "Story", "StopTrigger"):
                 raise refuse(tag, "not supported in a Storyboard")
-        duration = self._duration(board.find("StopTrigger"), board)
+        duration = self.duration = self._duration(board.find("StopTrigger"), board)
+        for story in board.findall("Story"):
+            self._story(story)
         header = self.root.find("FileHeader")
         doc: dict[str, Any] = {
             "name": self.path.stem,
@@ -534,7 +534,8 @@ class _Import:
                     if body.tag == "GlobalAction":
                         self._global(body, init=False)
                     change = self._private(body, self.entities[name])
-                    if when is not None:
+                    # an event timed past the StopTrigger can never fire: it is left out
+                    if when is not None and when.get("time", 0.0) <= self.duration:
                         self.events.setdefault(name, []).append({"when": when, **change})
         finally:
             self.r = saved
