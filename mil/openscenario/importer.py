@@ -661,7 +661,7 @@ class _Import:
         final = act.find("FinalSpeed")
         if final is not None:
             absolute = only_child(final, ["AbsoluteSpeed"], "final speed")
-            if absolute.find("SteadyState") is not None:
+            if children(absolute):
                 raise refuse(absolute, "SteadyState is not supported")
             sync["final_speed"] = self.r.number(absolute, "value")
         return sync
@@ -722,16 +722,15 @@ class _Import:
             )
         if c.tag == "DistanceCondition":
             return self._distance(c, opts)
-        other = (
-            r.string(c.find("TimeToCollisionConditionTarget/EntityRef"), "entityRef")
-            if c.tag == "TimeToCollisionCondition"
-            else r.string(c, "entityRef")
-        )
-        if (
-            c.tag == "TimeToCollisionCondition"
-            and c.find("TimeToCollisionConditionTarget/EntityRef") is None
-        ):
-            raise refuse(c, "a time to collision to a position is not supported (an entity only)")
+        if c.tag == "TimeToCollisionCondition":
+            target = c.find("TimeToCollisionConditionTarget/EntityRef")
+            if target is None:
+                raise refuse(
+                    c, "a time to collision to a position is not supported (an entity only)"
+                )
+            other = r.string(target, "entityRef")
+        else:
+            other = r.string(c, "entityRef")
         if other != e.name:
             raise refuse(
                 c,
