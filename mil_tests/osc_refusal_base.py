@@ -28,12 +28,14 @@ BASE = f"""<?xml version="1.0" encoding="utf-8"?>
 <Entities>
 <ScenarioObject name="Ego">
 <Vehicle name="sedan" vehicleCategory="car">
-<BoundingBox><Center x="1.375" y="0" z="0.75"/><Dimensions width="1.85" length="4.85" height="1.5"/></BoundingBox>
+<BoundingBox><Center x="1.375" y="0" z="0.75"/>
+<Dimensions width="1.85" length="4.85" height="1.5"/></BoundingBox>
 </Vehicle>
 </ScenarioObject>
 <ScenarioObject name="lead">
 <Vehicle name="car" vehicleCategory="car">
-<BoundingBox><Center x="0" y="0" z="0.75"/><Dimensions width="1.9" length="4.5" height="1.5"/></BoundingBox>
+<BoundingBox><Center x="0" y="0" z="0.75"/>
+<Dimensions width="1.9" length="4.5" height="1.5"/></BoundingBox>
 </Vehicle>
 </ScenarioObject>
 </Entities>

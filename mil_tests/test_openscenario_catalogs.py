@@ -18,7 +18,8 @@ from mil.scenario import load_scenario
 from mil_tests import xosc_builders as b
 
 TOL = 0.05
-CASES = {  # EgoSpeedKmh, TargetSpeedKmh, Gap (rear of the target to the ego front), Decel, BrakeTime
+# EgoSpeedKmh, TargetSpeedKmh, Gap (target rear to ego front), Decel, BrakeTime
+CASES = {
     "CCRs": (30.0, 0.0, 37.5, 6.0, 100.0),
     "CCRm": (50.0, 20.0, 37.5, 6.0, 100.0),
     "CCRb": (50.0, 50.0, 12.0, 6.0, 1.0),

@@ -220,8 +220,10 @@ def test_deterministic_distributions_combine_as_a_product(tmp_path: Path) -> Non
         '<DistributionRange stepWidth="2.5"><Range lowerLimit="10" upperLimit="15"/>'
         "</DistributionRange>\n</DeterministicSingleParameterDistribution>\n"
         "<DeterministicMultiParameterDistribution><ValueSetDistribution>"
-        '<ParameterValueSet><ParameterAssignment parameterRef="Mode" value="a"/></ParameterValueSet>'
-        '<ParameterValueSet><ParameterAssignment parameterRef="Mode" value="b"/></ParameterValueSet>'
+        '<ParameterValueSet><ParameterAssignment parameterRef="Mode" value="a"/>'
+        "</ParameterValueSet>"
+        '<ParameterValueSet><ParameterAssignment parameterRef="Mode" value="b"/>'
+        "</ParameterValueSet>"
         "</ValueSetDistribution></DeterministicMultiParameterDistribution>\n</Deterministic>"
     )
     cases = load_distribution(_pvd(tmp_path, body)).cases()
@@ -234,7 +236,8 @@ def test_deterministic_distributions_combine_as_a_product(tmp_path: Path) -> Non
 def test_stochastic_draws_are_seeded_and_within_range(tmp_path: Path) -> None:
     body = (
         '<Stochastic numberOfTestRuns="20" randomSeed="7">\n<StochasticDistribution parameterName='
-        '"Speed"><UniformDistribution><Range lowerLimit="10" upperLimit="20"/></UniformDistribution>'
+        '"Speed"><UniformDistribution><Range lowerLimit="10" upperLimit="20"/>'
+        "</UniformDistribution>"
         '</StochasticDistribution>\n<StochasticDistribution parameterName="Mode">'
         '<ProbabilityDistributionSet><Element value="a" weight="1"/><Element value="b" weight="3"/>'
         "</ProbabilityDistributionSet></StochasticDistribution>\n</Stochastic>"
@@ -289,7 +292,8 @@ PVD_REFUSALS = [
     ),
     (
         '<Stochastic numberOfTestRuns="2" randomSeed="1"><StochasticDistribution parameterName="S">'
-        '<NormalDistribution expectedValue="0" variance="1"><Range lowerLimit="50" upperLimit="51"/>'
+        '<NormalDistribution expectedValue="0" variance="1">'
+        '<Range lowerLimit="50" upperLimit="51"/>'
         "</NormalDistribution></StochasticDistribution></Stochastic>",
         "NormalDistribution",
         "no draw fell inside its Range",
@@ -302,7 +306,8 @@ PVD_REFUSALS = [
         "needs stepWidth > 0",
     ),
     (
-        '<Deterministic><DeterministicSingleParameterDistribution parameterName="S"><DistributionSet/>'
+        '<Deterministic><DeterministicSingleParameterDistribution parameterName="S">'
+        "<DistributionSet/>"
         "</DeterministicSingleParameterDistribution></Deterministic>",
         "DistributionSet",
         "no values",

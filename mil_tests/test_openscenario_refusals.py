@@ -7,7 +7,6 @@ from pathlib import Path
 
 import pytest
 
-from mil.cli import main
 from mil.errors import UserError
 from mil.scenario import load_scenario
 from mil_tests.osc_refusal_base import (
@@ -23,7 +22,7 @@ from mil_tests.osc_refusal_base import (
 
 EVENT_CONDITION = f"<ByValueCondition>\n{TIME_CONDITION}\n</ByValueCondition>"
 EGO_SPEED = SPEED.format(shape="step", value="0", dim="time", target="$Speed")
-LEAD_BOX = '<Center x="0" y="0" z="0.75"/><Dimensions width="1.9" length="4.5" height="1.5"/>'
+LEAD_BOX = '<Center x="0" y="0" z="0.75"/>\n<Dimensions width="1.9" length="4.5" height="1.5"/>'
 STOP_CONDITION = '<SimulationTimeCondition value="5" rule="greaterThan"/>'
 
 
@@ -538,8 +537,9 @@ CASES = [
         "ttc-position",
         *_cond(
             '<TimeToCollisionCondition value="2" freespace="true" rule="lessThan" '
-            'relativeDistanceType="longitudinal" coordinateSystem="entity"><TimeToCollisionCondition'
-            'Target><Position><WorldPosition x="1" y="0"/></Position></TimeToCollisionConditionTarget>'
+            'relativeDistanceType="longitudinal" coordinateSystem="entity">'
+            '<TimeToCollisionConditionTarget><Position><WorldPosition x="1" y="0"/></Position>'
+            "</TimeToCollisionConditionTarget>"
             "</TimeToCollisionCondition>"
         ),
         "TimeToCollisionCondition",
@@ -682,7 +682,8 @@ MULTI = [
             (
                 "</Entities>",
                 '<ScenarioObject name="walker"><MiscObject name="o" '
-                f'mass="1" miscObjectCategory="obstacle"><BoundingBox>{LEAD_BOX}</BoundingBox></MiscObject>'
+                f'mass="1" miscObjectCategory="obstacle"><BoundingBox>{LEAD_BOX}</BoundingBox>'
+                "</MiscObject>"
                 "</ScenarioObject></Entities>",
             ),
             (
@@ -701,7 +702,8 @@ MULTI = [
             (
                 '<Vehicle name="car" vehicleCategory="car">',
                 '<Vehicle name="car" '
-                'vehicleCategory="car"><Properties><Property name="mil.name.x" value="1"/></Properties>',
+                'vehicleCategory="car"><Properties><Property name="mil.name.x" value="1"/>'
+                "</Properties>",
             )
         ],
         "ScenarioObject",

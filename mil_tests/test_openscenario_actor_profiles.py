@@ -1,0 +1,119 @@
+"""The actor model's shaped transitions against their closed forms, worked out by hand."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from models.actors import Actor, ActorEvent, ActorSpec, EgoView, Sync, Trigger
+
+
+def _actor(events: tuple[ActorEvent, ...], **kw: float) -> Actor:
+    base = {"name": "a", "type": "car", "length": 4.0, "width": 2.0, "x": 0.0, "y": 0.0}
+    return Actor(ActorSpec(**(base | kw), events=events))
+
+
+def _run(actor: Actor, t_end: float, h: float = 0.01, ego=None) -> list[tuple[float, float, float]]:
+    out, k = [], 0
+    while k * h < t_end - 1e-12:
+        t = k * h
+        view = ego(t) if ego else None
+        actor.update(t, actor.near_face_x() - (view.x_front if view else -1e9), view)
+        actor.advance(h)
+        k += 1
+        out.append((actor.state.t, actor.state.x, actor.state.y))
+    return out
+
+
+@pytest.mark.req("OSC-010")
+@pytest.mark.parametrize(
+    ("shape", "integral"),
+    [
+        ("linear", lambda s: s * s / 2),
+        ("cubic", lambda s: s**3 - s**4 / 2),  # of 3 s^2 - 2 s^3
+        ("sinusoidal", lambda s: s / 2 - math.sin(math.pi * s) / (2 * math.pi)),
+    ],
+)
+def test_speed_profiles_follow_their_shape(shape: str, integral) -> None:
+    v0, v1, T = 10.0, 4.0, 2.0
+    a = _actor((ActorEvent(Trigger(time=0.0), speed=v1, shape=shape, duration=T),), speed=v0)
+    for t, x, _ in _run(a, 3.0):
+        s = min(t / T, 1.0)
+        expected = v0 * min(t, T) + (v1 - v0) * T * integral(s) + v1 * max(0.0, t - T)
+        assert x == pytest.approx(expected, abs=1e-9)
+    assert a.state.speed == v1 and a.state.speed_profile is None
+
+
+@pytest.mark.req("OSC-010")
+def test_speed_profile_by_distance_and_by_rate() -> None:
+    # by distance: a symmetric shape covers d at the mean speed, so T = 2 d / (v0 + v1)
+    a = _actor(
+        (ActorEvent(Trigger(time=0.0), speed=6.0, shape="cubic", distance=16.0),), speed=10.0
+    )
+    _run(a, 2.0)
+    assert a.state.x == pytest.approx(16.0, abs=1e-9) and a.state.speed == 6.0
+    # by rate: the average rate, T = |dv| / rate = 2 s
+    a = _actor(
+        (ActorEvent(Trigger(time=0.0), speed=6.0, shape="sinusoidal", rate=2.0),), speed=10.0
+    )
+    _run(a, 3.0)
+    assert a.state.x == pytest.approx(16.0 + 6.0, abs=1e-9)
+
+
+@pytest.mark.req("OSC-010")
+def test_lateral_profiles_by_time_distance_and_peak_acceleration() -> None:
+    ev = ActorEvent(Trigger(time=1.0), y=3.5, lateral_shape="sinusoidal", lateral_duration=4.0)
+    a = _actor((ev,), speed=10.0)
+    for t, x, y in _run(a, 6.0):
+        tau = min(max(t - 1.0, 0.0) / 4.0, 1.0)
+        assert y == pytest.approx(3.5 * (1 - math.cos(math.pi * tau)) / 2, abs=1e-9)
+        assert x == pytest.approx(10.0 * t, abs=1e-9)
+    assert a.state.lateral_speed == 0.0
+    # by travelled distance: halfway along 40 m at 10 m/s (2 s) a cubic is at half the offset
+    ev = ActorEvent(Trigger(time=0.0), y=-3.0, lateral_shape="cubic", lateral_distance=40.0)
+    a = _actor((ev,), speed=10.0)
+    _run(a, 2.0)
+    assert a.state.y == pytest.approx(-1.5, abs=1e-9)
+    # within a peak lateral acceleration: cubic T = sqrt(6 d / a) = sqrt(6 * 2 / 3) = 2 s
+    ev = ActorEvent(Trigger(time=0.0), y=2.0, lateral_shape="cubic", lateral_accel=3.0)
+    a = _actor((ev,), speed=0.0)
+    _run(a, 1.0)
+    assert a.state.y == pytest.approx(1.0, abs=1e-9)
+    _run(a, 1.0)
+    assert a.state.y == 2.0
+
+
+@pytest.mark.req("OSC-010")
+def test_ego_triggers_delay_and_rising_edge() -> None:
+    def ego(t: float) -> EgoView:
+        return EgoView(20.0 * t, 0.0, 0.0, 20.0)
+
+    # headway: gap / 20 <= 1 s; the actor's near face at 50 - 2 = 48 m: t >= 1.4 s, + 0.5 s delay
+    ev = ActorEvent(Trigger(headway=1.0, delay=0.5), speed=0.0)
+    a = _actor((ev,), x=50.0)
+    _run(a, 3.0, ego=ego)
+    assert a.fired[0][0] == pytest.approx(1.9, abs=1e-9)
+    # rising: a condition true at the start fires only after it has been false
+    ev = ActorEvent(Trigger(distance=100.0, point=(0.0, 0.0), rising=True), speed=1.0)
+    a = _actor((ev,), x=50.0)
+    _run(a, 8.0, ego=ego)
+    assert a.fired == []
+    # ttc: 48 / (20 - 10) <= 2 s once the gap is 20 m: 48 - 10 t = 20 -> t = 2.8 s
+    ev = ActorEvent(Trigger(ttc=2.0), speed=0.0)
+    a = _actor((ev,), x=50.0, speed=10.0)
+    _run(a, 4.0, ego=ego)
+    assert a.fired[0][0] == pytest.approx(2.8, abs=0.01 + 1e-9)
+
+
+@pytest.mark.req("OSC-010")
+def test_synchronisation_without_final_speed_arrives_with_the_master() -> None:
+    def ego(t: float) -> EgoView:
+        return EgoView(20.0 * t, 0.0, 0.0, 20.0)
+
+    # the ego reaches x = 100 at t = 5 s; the actor, 10 m from its point, moves at 2 m/s
+    sync = Sync(ego_x=100.0, point=(0.0, 10.0))
+    ev = ActorEvent(Trigger(time=0.0), sync=sync)
+    a = _actor((ev,), x=0.0, heading=math.pi / 2)
+    for t, _, y in _run(a, 5.0, ego=ego):
+        assert y == pytest.approx(2.0 * t, abs=1e-9)
