@@ -72,3 +72,16 @@ def test_a_refusal_is_one_line_and_exit_2_before_any_run(tmp_path: Path, capsys)
     assert "--ego nobody: no such entity" in capsys.readouterr().err
     assert main(["campaign", "run", str(tmp_path / "missing.xosc")]) == 2
     assert "missing.xosc: no such file" in capsys.readouterr().err
+
+
+@pytest.mark.req("OSC-009")
+def test_the_readme_examples(capsys) -> None:
+    from mil.openscenario.distribution import load_distribution
+
+    folder = Path(__file__).resolve().parent.parent / "examples" / "openscenario"
+    assert main(["scenario", "show", str(folder / "ccr.xosc")]) == 0
+    assert 'name = "target"' in capsys.readouterr().out
+    s = load_scenario(folder / "ccr.xosc", {"param.EgoSpeedKmh": 40.0})
+    assert s.ego.speed == pytest.approx(40 / 3.6, abs=1e-12)
+    cases = load_distribution(folder / "ccr-speeds.xosc").cases()
+    assert [c.overrides["param.EgoSpeedKmh"] for c in cases] == [10.0, 20.0, 30.0, 40.0, 50.0]
