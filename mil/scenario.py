@@ -300,6 +300,26 @@ class _Checker:
                 raise self.fail(f"{full}.{i}", f"expected a table, got {_kind(item)}")
         return v
 
+    def _composite(self, value: dict[str, Any], key: str) -> Trigger:
+        """`{ any = [[leaf, ...], ...] }`: fires once every leaf of any one group holds."""
+        tbl = self.table(value, key, ["any"])
+        groups = tbl["any"]
+        if (
+            not isinstance(groups, list)
+            or not groups
+            or not all(isinstance(g, list) and g for g in groups)
+        ):
+            raise self.fail(f"{key}.any", "expected a list of non-empty lists of triggers")
+        return Trigger(
+            any_of=tuple(
+                tuple(
+                    self.trigger(leaf, f"{key}.any.{g}.{c}", ego_kinds=True)
+                    for c, leaf in enumerate(group)
+                )
+                for g, group in enumerate(groups)
+            )
+        )
+
     def boolean(self, tbl: dict[str, Any], key: str, path: str, default: bool) -> bool:
         v = tbl.get(key, default)
         if not isinstance(v, bool):
@@ -320,6 +340,8 @@ class _Checker:
     ) -> Trigger:
         kinds = _TRIGGER_KEYS if ego_kinds else ("time", "gap")
         options = _TRIGGER_OPTIONS if ego_kinds else ()
+        if ego_kinds and isinstance(value, dict) and "any" in value:
+            return self._composite(value, key)
         tbl = self.table(value, key, [*kinds, *options, *extra])
         given = [k for k in kinds if k in tbl]
         if len(given) != 1:
@@ -634,6 +656,8 @@ def _scenery(c: _Checker, top: dict[str, Any]) -> tuple[Scenery, ...]:
 
 
 def _trigger_dict(t: Trigger) -> dict[str, Any]:
+    if t.any_of:
+        return {"any": [[_trigger_dict(leaf) for leaf in group] for group in t.any_of]}
     out: dict[str, Any] = {k: getattr(t, k) for k in TRIGGER_KINDS if getattr(t, k) is not None}
     if t.distance is not None:
         if t.point is not None:

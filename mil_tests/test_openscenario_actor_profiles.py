@@ -117,3 +117,20 @@ def test_synchronisation_without_final_speed_arrives_with_the_master() -> None:
     a = _actor((ev,), x=0.0, heading=math.pi / 2)
     for t, _, y in _run(a, 5.0, ego=ego):
         assert y == pytest.approx(2.0 * t, abs=1e-9)
+
+
+@pytest.mark.req("OSC-013")
+def test_condition_groups_or_and_conditions_and() -> None:
+    def ego(t: float) -> EgoView:
+        return EgoView(20.0 * t, 0.0, 0.0, 20.0)
+
+    # (gap <= 30 and t >= 2.5) or t >= 4: the gap 48 - 20 t is 30 at 0.9 s, so 2.5 s
+    both = Trigger(any_of=((Trigger(gap=30.0), Trigger(time=2.5)), (Trigger(time=4.0),)))
+    a = _actor((ActorEvent(both, speed=5.0),), x=50.0)
+    _run(a, 5.0, ego=ego)
+    assert a.fired[0][0] == pytest.approx(2.5, abs=1e-9)
+    # the second group alone: the gap never falls to 1 m before t = 4 s (it does at 2.35 s)
+    late = Trigger(any_of=((Trigger(gap=1.0), Trigger(time=3.0)), (Trigger(time=4.0),)))
+    a = _actor((ActorEvent(late, speed=5.0),), x=50.0, speed=20.0)
+    _run(a, 5.0, ego=ego)
+    assert a.fired[0][0] == pytest.approx(4.0, abs=1e-9)

@@ -15,6 +15,7 @@ from mil.openscenario.params import Parameters
 from mil.scenario import load_scenario
 from mil_tests import xosc_builders as b
 from mil_tests.osc_refusal_base import BASE, write_base
+from models.actors import Trigger
 
 ROAD_REFUSALS = [
     # (case id, text replaced in the written road, its replacement, element, reason)
@@ -446,3 +447,30 @@ def test_imported_motions_export_and_come_back(tmp_path: Path) -> None:
     events = [e for e in back.actors[0].events]
     assert events[:4] == list(original.actors[0].events[:4])
     assert math.isclose(sync_back.point[0], 80.0) and sync_back.final_speed == 2.0
+
+
+@pytest.mark.req("OSC-013")
+def test_condition_groups_import_and_export(tmp_path: Path) -> None:
+    cond = (
+        '<Condition name="when" delay="0" conditionEdge="none">\n<ByValueCondition>\n'
+        '<SimulationTimeCondition value="1" rule="greaterThan"/>\n</ByValueCondition>\n'
+        "</Condition>"
+    )
+    assert cond in BASE
+    gap = (
+        '<Condition name="near" delay="0.5" conditionEdge="none"><ByEntityCondition>'
+        '<TriggeringEntities triggeringEntitiesRule="any"><EntityRef entityRef="Ego"/>'
+        '</TriggeringEntities><EntityCondition><RelativeDistanceCondition entityRef="lead" '
+        'freespace="true" relativeDistanceType="longitudinal" value="20" rule="lessOrEqual" '
+        'coordinateSystem="entity"/></EntityCondition></ByEntityCondition></Condition>'
+    )
+    late = cond.replace('value="1"', 'value="4"').replace('name="when"', 'name="late"')
+    text = BASE.replace(cond, f"{cond}{gap}</ConditionGroup><ConditionGroup>{late}", 1)
+    s = load_scenario(write_base(tmp_path, text))
+    when = s.actor("lead").events[0].when
+    assert when.any_of == (
+        (Trigger(time=1.0, strict=True), Trigger(gap=20.0, delay=0.5)),
+        (Trigger(time=4.0, strict=True),),
+    )
+    xosc_path, _ = export_scenario(s, tmp_path / "out")
+    assert load_scenario(xosc_path).actor("lead").events[0].when == when

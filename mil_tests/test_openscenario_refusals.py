@@ -445,13 +445,11 @@ CASES = [
         "SteadyState is not supported",
     ),
     (
-        "two-conditions",
-        '<Condition name="when" delay="0" conditionEdge="none">',
-        '<Condition name="x" delay="0" conditionEdge="none"><ByValueCondition>'
-        f"{TIME_CONDITION}</ByValueCondition></Condition>"
-        '<Condition name="when" delay="0" conditionEdge="none">',
-        "StartTrigger",
-        "one ConditionGroup with one Condition is supported",
+        "empty-group",
+        '<ConditionGroup>\n<Condition name="when"',
+        '<ConditionGroup/><ConditionGroup>\n<Condition name="when"',
+        "ConditionGroup",
+        "an empty ConditionGroup",
     ),
     (
         "edge",
@@ -609,6 +607,21 @@ COLLISION = (
 )
 # (case id, [(text replaced, its replacement), ...], element named, reason)
 MULTI = [
+    (
+        "no-group",
+        [
+            (
+                '<StartTrigger>\n<ConditionGroup>\n<Condition name="when"',
+                '<StartTrigger/><Bogus>\n<ConditionGroup>\n<Condition name="when"',
+            ),
+            (
+                "</ConditionGroup>\n</StartTrigger>\n</Event>",
+                "</ConditionGroup>\n</Bogus>\n</Event>",
+            ),
+        ],
+        "StartTrigger",
+        "no ConditionGroup: the event could never start",
+    ),
     (
         "relative-speed",
         [

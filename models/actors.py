@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 ACTOR_TYPES = ("car", "truck", "pedestrian", "cyclist", "object")
 SHAPES = ("linear", "cubic", "sinusoidal")
@@ -67,6 +68,8 @@ class Trigger:
     strict: bool = False
     delay: float = 0.0
     rising: bool = False
+    # a composite trigger (no kind of its own): fires once all of any one group hold
+    any_of: tuple[tuple[Trigger, ...], ...] = ()
 
     @property
     def reads_ego(self) -> bool:
@@ -75,7 +78,7 @@ class Trigger:
     @property
     def plain(self) -> bool:
         """A time or gap trigger with no option: the bench's original kinds."""
-        return not (self.reads_ego or self.strict or self.delay or self.rising)
+        return not (self.reads_ego or self.strict or self.delay or self.rising or self.any_of)
 
     def fired(self, t: float, gap: float) -> bool:
         if self.time is not None:
@@ -397,8 +400,8 @@ class Actor:
         self._pending = list(range(len(spec.events)))
         self.revealed = spec.visible is None
         self.fired: list[tuple[float, int]] = []  # (time, event index)
-        self._since: dict[int, float] = {}  # event index: when its condition first held
-        self._was_false: set[int] = set()  # events whose rising-edge condition was false once
+        self._since: dict[Any, float] = {}  # event (or leaf) key: when its condition first held
+        self._was_false: set[Any] = set()  # keys whose rising-edge condition was false once
         self._sync: Sync | None = None
 
     def near_face_x(self) -> float:
@@ -422,9 +425,16 @@ class Actor:
         if self._sync is not None and ego is not None:
             self._steer_sync(self._sync, ego)
 
-    def _fires(self, i: int, when: Trigger, t: float, gap: float, ego: EgoView | None) -> bool:
+    def _fires(self, i: Any, when: Trigger, t: float, gap: float, ego: EgoView | None) -> bool:
+        """Whether `when` fires now; `i` keys its delay and edge state (an event, a leaf)."""
         if when.plain:
             return when.fired(t, gap)
+        if when.any_of:
+            held = [
+                [self._fires((i, g, c), leaf, t, gap, ego) for c, leaf in enumerate(group)]
+                for g, group in enumerate(when.any_of)
+            ]
+            return any(all(group) for group in held)
         holds = when.holds(t, gap, ego, self.state)
         if when.rising and i not in self._was_false:
             if not holds:

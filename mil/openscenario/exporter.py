@@ -340,6 +340,14 @@ class _Writer:
 
     def _trigger(self, a: ActorSpec, t: Trigger, key: str) -> Any:
         x = self.x
+        if t.any_of:  # OR of groups, AND within a group
+            trig = x.Trigger()
+            for g, group in enumerate(t.any_of):
+                cg = x.ConditionGroup()
+                for c, leaf in enumerate(group):
+                    cg.add_condition(self._trigger(a, leaf, f"{key}.any.{g}.{c}"))
+                trig.add_conditiongroup(cg)
+            return trig
         edge = x.ConditionEdge.rising if t.rising else x.ConditionEdge.none
         if t.time is not None:
             rule = x.Rule.greaterThan if t.strict else x.Rule.greaterOrEqual

@@ -535,7 +535,7 @@ class _Import:
                         self._global(body, init=False)
                     change = self._private(body, self.entities[name])
                     # an event timed past the StopTrigger can never fire: it is left out
-                    if when is not None and when.get("time", 0.0) <= self.duration:
+                    if when is not None and _may_fire(when, self.duration):
                         self.events.setdefault(name, []).append({"when": when, **change})
         finally:
             self.r = saved
@@ -670,16 +670,30 @@ class _Import:
     def _trigger(
         self, trig: etree._Element, e: Entity, start: tuple[float, bool]
     ) -> dict[str, Any] | None:
-        """The bench trigger of a StartTrigger for actor `e`; None: it can never fire."""
+        """The bench trigger of a StartTrigger for actor `e`; None: it can never fire.
+
+        ConditionGroups are OR-ed, the Conditions of a group AND-ed (a composite `any`)."""
         groups = trig.findall("ConditionGroup")
-        if len(groups) != 1 or len(groups[0].findall("Condition")) != 1:
-            raise refuse(
-                trig,
-                "one ConditionGroup with one Condition is supported (several "
-                "conditions: not supported yet)",
-            )
-        cond = groups[0].find("Condition")
-        when = self._condition(cond, e)  # type: ignore[arg-type]
+        if not groups:
+            raise refuse(trig, "no ConditionGroup: the event could never start")
+        leaves: list[list[dict[str, Any]]] = []
+        for group in groups:
+            conds = group.findall("Condition")
+            if not conds:
+                raise refuse(group, "an empty ConditionGroup")
+            mapped = [self._leaf(c, e, start, trig) for c in conds]
+            if all(m is not None for m in mapped):  # a false ParameterCondition: never holds
+                leaves.append([m for m in mapped if m != {"time": 0.0}] or [{"time": 0.0}])
+        if not leaves:
+            return None
+        if len(leaves) == 1 and len(leaves[0]) == 1:
+            return leaves[0][0]
+        return {"any": leaves}
+
+    def _leaf(
+        self, cond: etree._Element, e: Entity, start: tuple[float, bool], trig: etree._Element
+    ) -> dict[str, Any] | None:
+        when = self._condition(cond, e)
         if when is None:
             return None
         t0, strict = start
@@ -853,6 +867,12 @@ class _Import:
         if duration is None:
             raise refuse(stop, "the StopTrigger needs a SimulationTimeCondition (the run's length)")
         return duration
+
+
+def _may_fire(when: dict[str, Any], duration: float) -> bool:
+    """False for a trigger whose every group waits for a time past the end."""
+    groups = when["any"] if "any" in when else [[when]]
+    return any(all(leaf.get("time", 0.0) <= duration for leaf in group) for group in groups)
 
 
 def step_lane(lane_id: int, d: int) -> int:
