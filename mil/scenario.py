@@ -40,7 +40,8 @@ FORMAT = 1
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]*$")
 _REQUIRED = object()
 _TRIGGER_KEYS = TRIGGER_KINDS
-_TRIGGER_OPTIONS = ("point", "ego_offset", "along", "strict", "delay", "rising")
+_TRIGGER_OPTIONS = ("point", "ego_offset", "along", "strict", "delay", "rising", "above")
+_SPEED_KINDS = ("ego_speed", "relative_speed", "own_speed")
 
 
 @dataclass(frozen=True)
@@ -345,7 +346,12 @@ class _Checker:
         tbl = self.table(value, key, [*kinds, *options, *extra])
         given = [k for k in kinds if k in tbl]
         if len(given) != 1:
-            more = ", or one of headway (s), ttc (s), distance (m)" if ego_kinds else ""
+            more = (
+                ", or one of headway (s), ttc (s), distance (m), ego_speed, relative_speed, "
+                "own_speed (m/s)"
+                if ego_kinds
+                else ""
+            )
             raise self.fail(
                 key, f"needs exactly one of time (s) or gap (m){more}, e.g. {{ gap = 30.0 }}"
             )
@@ -353,7 +359,10 @@ class _Checker:
             "strict": self.boolean(tbl, "strict", key, False),
             "rising": self.boolean(tbl, "rising", key, False),
             "delay": self.number(tbl, "delay", key, 0.0, lo=0.0),
+            "above": self.boolean(tbl, "above", key, False),
         }
+        if opts["above"] and given[0] == "time":
+            raise self.fail(f"{key}.above", "a time trigger fires once the time is reached")
         if given[0] != "distance":
             for k in ("point", "ego_offset", "along"):
                 if k in tbl:
@@ -370,7 +379,13 @@ class _Checker:
                 "ego_offset": self.number(tbl, "ego_offset", key, 0.0),
                 "along": along,
             }
-        return Trigger(**{given[0]: self.number(tbl, given[0], key, lo=0.0, lo_open=True)}, **opts)
+        if given[0] == "relative_speed":
+            value = self.number(tbl, given[0], key, lo=-70.0, hi=70.0)
+        elif given[0] in _SPEED_KINDS:
+            value = self.number(tbl, given[0], key, lo=0.0, hi=70.0)
+        else:
+            value = self.number(tbl, given[0], key, lo=0.0, lo_open=True)
+        return Trigger(**{given[0]: value}, **opts)
 
 
 def _kind(v: Any) -> str:
@@ -663,7 +678,7 @@ def _trigger_dict(t: Trigger) -> dict[str, Any]:
         if t.point is not None:
             out["point"] = list(t.point)
         out |= {"ego_offset": t.ego_offset, "along": t.along}
-    out |= {k: getattr(t, k) for k in ("strict", "rising", "delay") if getattr(t, k)}
+    out |= {k: getattr(t, k) for k in ("strict", "rising", "delay", "above") if getattr(t, k)}
     return out
 
 

@@ -134,3 +134,28 @@ def test_condition_groups_or_and_conditions_and() -> None:
     a = _actor((ActorEvent(late, speed=5.0),), x=50.0, speed=20.0)
     _run(a, 5.0, ego=ego)
     assert a.fired[0][0] == pytest.approx(4.0, abs=1e-9)
+
+
+@pytest.mark.req("OSC-014")
+def test_speed_conditions_on_the_ego_and_the_actor() -> None:
+    def braking(t: float) -> EgoView:  # the ego from 20 m/s at 4 m/s^2
+        return EgoView(20.0 * t - 2.0 * t * t, 0.0, 0.0, max(0.0, 20.0 - 4.0 * t))
+
+    # the ego's speed at most 12 m/s: t = 2 s
+    a = _actor((ActorEvent(Trigger(ego_speed=12.0), speed=0.0),), x=500.0)
+    _run(a, 3.0, ego=braking)
+    assert a.fired[0][0] == pytest.approx(2.0, abs=1e-9)
+    # the ego at least 5 m/s faster than the actor at 10 m/s, while it brakes: not after 1.25 s
+    rel = Trigger(relative_speed=5.0, above=True)
+    a = _actor((ActorEvent(rel, speed=0.0),), x=500.0, speed=10.0)
+    _run(a, 3.0, ego=braking)
+    assert a.fired[0][0] == 0.0  # 20 - 10 >= 5 at once
+    late = Trigger(relative_speed=5.0)  # at most 5 m/s faster: 20 - 4 t - 10 <= 5 -> 1.25 s
+    a = _actor((ActorEvent(late, lateral_speed=1.0),), x=500.0, speed=10.0)
+    _run(a, 3.0, ego=braking)
+    assert a.fired[0][0] == pytest.approx(1.25, abs=1e-9)
+    # the actor's own speed: braking at 2 m/s^2 from 10 m/s, at most 4 m/s after 3 s
+    own = ActorEvent(Trigger(own_speed=4.0), lateral_speed=1.0)
+    a = _actor((ActorEvent(Trigger(time=0.0), accel=-2.0), own), speed=10.0)
+    _run(a, 4.0)
+    assert 3.0 - 1e-9 <= a.fired[1][0] <= 3.01 + 1e-9  # at most one step after the crossing

@@ -474,3 +474,65 @@ def test_condition_groups_import_and_export(tmp_path: Path) -> None:
     )
     xosc_path, _ = export_scenario(s, tmp_path / "out")
     assert load_scenario(xosc_path).actor("lead").events[0].when == when
+
+
+@pytest.mark.req("OSC-014")
+def test_speed_and_reach_position_conditions_map_and_round_trip(tmp_path: Path) -> None:
+    cond = '<ByValueCondition>\n<SimulationTimeCondition value="1" rule="greaterThan"/>\n'
+    cond += "</ByValueCondition>"
+
+    def by_entity(c: str, who: str = "Ego") -> str:
+        return (
+            f'<ByEntityCondition><TriggeringEntities triggeringEntitiesRule="any"><EntityRef '
+            f'entityRef="{who}"/></TriggeringEntities><EntityCondition>{c}</EntityCondition>'
+            "</ByEntityCondition>"
+        )
+
+    cases = [
+        (
+            by_entity('<SpeedCondition value="12" rule="lessThan"/>'),
+            Trigger(ego_speed=12.0, strict=True),
+        ),
+        (
+            by_entity('<SpeedCondition value="3" rule="lessOrEqual"/>', "lead"),
+            Trigger(own_speed=3.0),
+        ),
+        (
+            by_entity('<RelativeSpeedCondition entityRef="lead" value="5" rule="greaterOrEqual"/>'),
+            Trigger(relative_speed=5.0, above=True),
+        ),
+        (
+            by_entity(
+                '<ReachPositionCondition tolerance="2"><Position><WorldPosition x="53.8" '
+                'y="1"/></Position></ReachPositionCondition>'
+            ),
+            Trigger(distance=2.0, point=(50.0, 1.0), ego_offset=3.8, strict=True),
+        ),
+        (
+            by_entity(
+                '<RelativeDistanceCondition entityRef="lead" freespace="true" relative'
+                'DistanceType="longitudinal" value="30" rule="greaterThan" coordinateSystem='
+                '"entity"/>'
+            ),
+            Trigger(gap=30.0, above=True, strict=True),
+        ),
+    ]
+    for i, (xml, expected) in enumerate(cases):
+        s = load_scenario(write_base(tmp_path, BASE.replace(cond, xml, 1), f"c{i}.xosc"))
+        when = s.actor("lead").events[0].when
+        assert when == expected, i
+        if expected.distance is None:  # the reach position has no exact freespace export
+            xosc_path, _ = export_scenario(s, tmp_path / f"out{i}")
+            assert load_scenario(xosc_path).actor("lead").events[0].when == when
+    with pytest.raises(UserError, match=r"<SpeedCondition>: a speed in a direction is not "):
+        load_scenario(
+            write_base(
+                tmp_path,
+                BASE.replace(
+                    cond,
+                    by_entity('<SpeedCondition value="1" rule="lessThan" direction="lateral"/>'),
+                    1,
+                ),
+                "d.xosc",
+            )
+        )

@@ -468,8 +468,8 @@ CASES = [
     ),
     (
         "speed-condition",
-        *_cond('<SpeedCondition value="1" rule="lessThan"/>'),
-        "SpeedCondition",
+        *_cond('<StandStillCondition duration="1"/>'),
+        "StandStillCondition",
         "not supported (supported entity conditions: RelativeDistanceCondition",
     ),
     (
@@ -481,9 +481,9 @@ CASES = [
     ),
     (
         "distance-rule",
-        *_cond(_rel(rule="greaterThan")),
+        *_cond(_rel(rule="equalTo")),
         "RelativeDistanceCondition",
-        "rule 'greaterThan' is not supported here (lessThan, lessOrEqual)",
+        "rule 'equalTo' is not supported here (lessThan, lessOrEqual, greaterThan, greaterOrEqual)",
     ),
     (
         "triggering",

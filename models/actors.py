@@ -25,7 +25,16 @@ from typing import Any
 
 ACTOR_TYPES = ("car", "truck", "pedestrian", "cyclist", "object")
 SHAPES = ("linear", "cubic", "sinusoidal")
-TRIGGER_KINDS = ("time", "gap", "headway", "ttc", "distance")
+TRIGGER_KINDS = (
+    "time",
+    "gap",
+    "headway",
+    "ttc",
+    "distance",
+    "ego_speed",
+    "relative_speed",
+    "own_speed",
+)
 
 
 @dataclass(frozen=True)
@@ -51,10 +60,12 @@ class Trigger:
     ego's time headway to the actor (gap / ego speed) is at most `headway` (s), its time to
     collision (gap / closing speed) at most `ttc` (s), or the distance from the ego point
     `ego_offset` m behind its front bumper to `point` (or to the actor's centre) at most
-    `distance` (m, `along` euclidean or longitudinal). Exactly one kind is set. `strict` makes
-    the comparison strict (> time, < value); `delay` holds the firing that long after the
-    condition first holds; `rising` needs the condition to have been false at an earlier
-    evaluation.
+    `distance` (m, `along` euclidean or longitudinal), or once the ego's speed (`ego_speed`),
+    the ego's speed less the actor's (`relative_speed`) or the actor's own (`own_speed`) is at
+    most the value (m/s). Exactly one kind is set. `above` turns "at most" into "at least";
+    `strict` makes the comparison strict (> time, < value); `delay` holds the firing that long
+    after the condition first holds; `rising` needs the condition to have been false at an
+    earlier evaluation.
     """
 
     time: float | None = None
@@ -62,6 +73,10 @@ class Trigger:
     headway: float | None = None
     ttc: float | None = None
     distance: float | None = None
+    ego_speed: float | None = None
+    relative_speed: float | None = None
+    own_speed: float | None = None
+    above: bool = False
     point: tuple[float, float] | None = None
     ego_offset: float = 0.0
     along: str = "euclidean"
@@ -73,12 +88,14 @@ class Trigger:
 
     @property
     def reads_ego(self) -> bool:
-        return self.headway is not None or self.ttc is not None or self.distance is not None
+        kinds = (self.headway, self.ttc, self.distance, self.ego_speed, self.relative_speed)
+        return any(k is not None for k in kinds)
 
     @property
     def plain(self) -> bool:
         """A time or gap trigger with no option: the bench's original kinds."""
-        return not (self.reads_ego or self.strict or self.delay or self.rising or self.any_of)
+        options = self.strict or self.delay or self.rising or self.any_of or self.above
+        return not (self.reads_ego or options or self.own_speed is not None)
 
     def fired(self, t: float, gap: float) -> bool:
         if self.time is not None:
@@ -86,16 +103,25 @@ class Trigger:
         return self.gap is not None and self._below(gap, self.gap)
 
     def _below(self, value: float, limit: float) -> bool:
+        """At most (or, with `above`, at least) the limit; strictly with `strict`."""
+        if self.above:
+            return value > limit if self.strict else value >= limit
         return value < limit if self.strict else value <= limit
 
     def holds(self, t: float, gap: float, ego: EgoView | None, state: ActorState) -> bool:
         """The condition itself (before `delay` and `rising`) at this communication point."""
+        if self.own_speed is not None:
+            return self._below(state.speed, self.own_speed)
         if not self.reads_ego:
             return self.fired(t, gap)
         if ego is None:
             raise ValueError("this trigger reads the ego: give the ego's state")
         if self.headway is not None:
             return ego.speed > 0.0 and self._below(gap / ego.speed, self.headway)
+        if self.ego_speed is not None:
+            return self._below(ego.speed, self.ego_speed)
+        if self.relative_speed is not None:
+            return self._below(ego.speed - state.speed, self.relative_speed)
         if self.ttc is not None:
             closing = ego.speed * math.cos(ego.yaw) - state.vx
             return closing > 0.0 and gap >= 0.0 and self._below(gap / closing, self.ttc)

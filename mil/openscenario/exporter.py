@@ -352,8 +352,18 @@ class _Writer:
         if t.time is not None:
             rule = x.Rule.greaterThan if t.strict else x.Rule.greaterOrEqual
             return x.ValueTrigger(key, t.delay, edge, x.SimulationTimeCondition(t.time, rule))
-        rule = x.Rule.lessThan if t.strict else x.Rule.lessOrEqual
+        if t.above:
+            rule = x.Rule.greaterThan if t.strict else x.Rule.greaterOrEqual
+        else:
+            rule = x.Rule.lessThan if t.strict else x.Rule.lessOrEqual
         long = x.RelativeDistanceType.longitudinal
+        if t.own_speed is not None:
+            return x.EntityTrigger(key, t.delay, edge, x.SpeedCondition(t.own_speed, rule), a.name)
+        if t.ego_speed is not None:
+            return x.EntityTrigger(key, t.delay, edge, x.SpeedCondition(t.ego_speed, rule), "Ego")
+        if t.relative_speed is not None:
+            cond = x.RelativeSpeedCondition(t.relative_speed, rule, a.name)
+            return x.EntityTrigger(key, t.delay, edge, cond, "Ego")
         if t.gap is not None:
             cond: Any = x.RelativeDistanceCondition(t.gap, rule, long, a.name, freespace=True)
         elif t.headway is not None:

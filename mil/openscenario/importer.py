@@ -45,8 +45,17 @@ _CONDITIONS = (
     "DistanceCondition",
     "TimeHeadwayCondition",
     "TimeToCollisionCondition",
+    "ReachPositionCondition",
+    "SpeedCondition",
+    "RelativeSpeedCondition",
 )
-_BELOW = {"lessThan": True, "lessOrEqual": False}
+# rule: (above, strict) of the bench trigger
+_COMPARE = {
+    "lessThan": (False, True),
+    "lessOrEqual": (False, False),
+    "greaterThan": (True, True),
+    "greaterOrEqual": (True, False),
+}
 _ABOVE = {"greaterThan": True, "greaterOrEqual": False, "equalTo": False}
 _SHAPES = {"linear": "linear", "cubic": "cubic", "sinusoidal": "sinusoidal"}
 
@@ -727,13 +736,30 @@ class _Import:
             return {"time": r.number(c, "value"), **({"strict": True} if rule else {}), **opts}
         refs = [r.string(x, "entityRef") for x in by.findall("TriggeringEntities/EntityRef")]
         c = only_child(child(by, "EntityCondition"), _CONDITIONS[2:], "entity condition")  # type: ignore
-        strict = self._rule(c, _BELOW)
-        if strict:
-            opts["strict"] = True
+        if c.tag == "ReachPositionCondition":
+            opts["strict"] = True  # within the tolerance
+        else:
+            above, strict = _COMPARE[self._rule(c, _COMPARE, key=True)]
+            opts |= {k: True for k, v in (("above", above), ("strict", strict)) if v}
+        if c.tag == "SpeedCondition" and refs == [e.name]:
+            self._no_direction(c)
+            return {"own_speed": r.number(c, "value"), **opts}
         if refs != [self.ego_name]:
             raise refuse(
                 by, f"the triggering entity must be the ego alone, got {', '.join(refs) or 'none'}"
             )
+        if c.tag == "SpeedCondition":
+            self._no_direction(c)
+            return {"ego_speed": r.number(c, "value"), **opts}
+        if c.tag == "ReachPositionCondition":
+            x, y, _ = self._position(child(c, "Position"))  # type: ignore[arg-type]
+            return {
+                "distance": r.number(c, "tolerance"),
+                "point": list(self._bench(x, y)),
+                "ego_offset": self.ego_offset,
+                "along": "euclidean",
+                **opts,
+            }
         if c.tag == "DistanceCondition":
             return self._distance(c, opts)
         if c.tag == "TimeToCollisionCondition":
@@ -751,6 +777,9 @@ class _Import:
                 f"entityRef {other!r}: conditions between the ego and the actor that "
                 f"the event moves ({e.name}) are supported",
             )
+        if c.tag == "RelativeSpeedCondition":
+            self._no_direction(c)
+            return {"relative_speed": r.number(c, "value"), **opts}
         freespace = r.boolean(c, "freespace")
         kind = self._distance_type(c)
         value = r.number(c, "value")
@@ -808,11 +837,16 @@ class _Import:
             )
         return names[kind]
 
-    def _rule(self, c: etree._Element, allowed: dict[str, bool]) -> bool:
+    def _rule(self, c: etree._Element, allowed: dict[str, Any], key: bool = False) -> Any:
+        """The rule's entry in `allowed` (with `key`, the rule itself), refused if absent."""
         rule = self.r.string(c, "rule")
         if rule not in allowed:
             raise refuse(c, f"rule {rule!r} is not supported here ({', '.join(allowed)})")
-        return allowed[rule]
+        return rule if key else allowed[rule]
+
+    def _no_direction(self, c: etree._Element) -> None:
+        if c.get("direction") is not None:
+            raise refuse(c, "a speed in a direction is not supported (the speed along the path)")
 
     def _parameter_holds(self, c: etree._Element) -> bool:
         name = self.r.string(c, "parameterRef")
