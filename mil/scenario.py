@@ -26,6 +26,7 @@ from models.actors import (
     TRIGGER_KINDS,
     ActorEvent,
     ActorSpec,
+    Polyline,
     Sync,
     Trigger,
     half_extent_x,
@@ -541,8 +542,8 @@ _LATERAL = ["lateral_shape", "lateral_duration", "lateral_distance", "lateral_ac
 
 
 def _event(c: _Checker, value: Any, path: str, duration: float, start_gap: float) -> ActorEvent:
-    actions = ["accel", "speed", "heading", "lateral_speed", "y", "sync"]
-    tbl = c.table(value, path, ["when", *actions, *_SHAPED, *_LATERAL])
+    actions = ["accel", "speed", "heading", "lateral_speed", "y", "sync", "path"]
+    tbl = c.table(value, path, ["when", *actions, *_SHAPED, *_LATERAL, "path_times"])
     if "when" not in tbl:
         raise c.fail(f"{path}.when", "missing (required), for example when = { time = 2.0 }")
     when = c.trigger(tbl["when"], f"{path}.when", ego_kinds=True)
@@ -565,7 +566,32 @@ def _event(c: _Checker, value: Any, path: str, duration: float, start_gap: float
         **_shaped(c, tbl, path),
         **_lateral(c, tbl, path),
         sync=_sync(c, tbl["sync"], f"{path}.sync") if "sync" in tbl else None,
+        path=_path(c, tbl, path),
     )
+
+
+def _path(c: _Checker, tbl: dict[str, Any], path: str) -> Polyline | None:
+    if "path" not in tbl:
+        if "path_times" in tbl:
+            raise c.fail(f"{path}.path_times", "applies with path only")
+        return None
+    for other in ("heading", "y", "lateral_speed", "sync"):
+        if other in tbl:
+            raise c.fail(f"{path}.{other}", "a path sets the heading and the lateral motion")
+    raw = tbl["path"]
+    if not isinstance(raw, list) or len(raw) < 2:
+        raise c.fail(f"{path}.path", "expected at least two points [[x, y], ...]")
+    points = tuple(c.point({"p": p}, "p", f"{path}.path.{i}") for i, p in enumerate(raw))
+    times = None
+    if "path_times" in tbl:
+        t = tbl["path_times"]
+        ok = isinstance(t, list) and len(t) == len(raw)
+        if not ok or any(isinstance(v, bool) or not isinstance(v, int | float) for v in t):
+            raise c.fail(f"{path}.path_times", "expected one time (s) per point")
+        if float(t[0]) != 0.0 or any(b <= a for a, b in zip(t, t[1:], strict=False)):
+            raise c.fail(f"{path}.path_times", "must start at 0 and increase")
+        times = tuple(float(v) for v in t)
+    return Polyline(points, times)  # type: ignore[arg-type]
 
 
 def _one_of(c: _Checker, tbl: dict[str, Any], keys: list[str], path: str, what: str) -> str:
@@ -687,6 +713,10 @@ def _event_dict(e: ActorEvent) -> dict[str, Any]:
     d = _drop_none({"when": _trigger_dict(e.when), **{k: getattr(e, k) for k in keys}})
     if e.y is not None:
         d |= _drop_none({k: getattr(e, k) for k in _LATERAL})
+    if e.path is not None:
+        d["path"] = [list(p) for p in e.path.points]
+        if e.path.times is not None:
+            d["path_times"] = list(e.path.times)
     if e.sync is not None:
         d["sync"] = _drop_none(
             {

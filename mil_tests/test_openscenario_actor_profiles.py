@@ -159,3 +159,29 @@ def test_speed_conditions_on_the_ego_and_the_actor() -> None:
     a = _actor((ActorEvent(Trigger(time=0.0), accel=-2.0), own), speed=10.0)
     _run(a, 4.0)
     assert 3.0 - 1e-9 <= a.fired[1][0] <= 3.01 + 1e-9  # at most one step after the crossing
+
+
+@pytest.mark.req("OSC-015")
+def test_following_a_polyline_at_speed_and_by_vertex_times() -> None:
+    from models.actors import Polyline
+
+    # at 5 m/s from (0, 0) along 10 m to +x, then 10 m to +y: at 3 s it is 5 m up the second leg
+    path = Polyline(((0.0, 0.0), (10.0, 0.0), (10.0, 10.0)))
+    a = _actor((ActorEvent(Trigger(time=0.0), path=path),), speed=5.0)
+    _run(a, 3.0)
+    assert (a.state.x, a.state.y) == pytest.approx((10.0, 5.0), abs=1e-9)
+    assert a.state.heading == pytest.approx(math.pi / 2, abs=1e-12)
+    _run(a, 2.0)  # past the end: on, straight, at its speed
+    assert (a.state.x, a.state.y) == pytest.approx((10.0, 15.0), abs=1e-9)
+    # timed: (0, 0) at 0 s, (6, 8) at 2 s (5 m/s), (6, 0) at 6 s (2 m/s)
+    timed = Polyline(((0.0, 0.0), (6.0, 8.0), (6.0, 0.0)), (0.0, 2.0, 6.0))
+    a = _actor((ActorEvent(Trigger(time=1.0), path=timed),), x=3.0, speed=1.0)
+    for t, x, y in _run(a, 6.0):
+        if t >= 1.0 + 1e-9:
+            tau = t - 1.0
+            if tau <= 2.0:
+                expected = (3.0 * tau, 4.0 * tau)
+            else:
+                expected = (6.0, 8.0 - 2.0 * (tau - 2.0))
+            assert (x, y) == pytest.approx(expected, abs=1e-9)
+    assert a.state.speed == pytest.approx(2.0)

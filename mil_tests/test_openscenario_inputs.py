@@ -536,3 +536,82 @@ def test_speed_and_reach_position_conditions_map_and_round_trip(tmp_path: Path) 
                 "d.xosc",
             )
         )
+
+
+def _follow(vertices: str, extra: str = "", mode: str = "position", closed: str = "false") -> str:
+    return (
+        "<PrivateAction><RoutingAction><FollowTrajectoryAction><TrajectoryRef>"
+        f'<Trajectory name="t" closed="{closed}"><Shape><Polyline>{vertices}</Polyline></Shape>'
+        f"</Trajectory></TrajectoryRef>{extra}<TrajectoryFollowingMode followingMode="
+        f'"{mode}"/></FollowTrajectoryAction></RoutingAction></PrivateAction>'
+    )
+
+
+def _vertex(x: float, y: float, t: float | None = None) -> str:
+    time = "" if t is None else f' time="{t}"'
+    return f'<Vertex{time}><Position><WorldPosition x="{x}" y="{y}"/></Position></Vertex>'
+
+
+@pytest.mark.req("OSC-015")
+def test_follow_trajectory_maps_runs_and_round_trips(tmp_path: Path) -> None:
+    from mil_tests.osc_refusal_base import BRAKE_ACTION
+
+    # world x 63.8 is bench x 60 (the ego front starts at world 3.8)
+    plain = _follow(_vertex(63.8, 0) + _vertex(73.8, 3.5))
+    s = load_scenario(write_base(tmp_path, BASE.replace(BRAKE_ACTION, plain), "p.xosc"))
+    e = s.actor("lead").events[0]
+    assert (
+        e.path is not None and e.path.points == ((60.0, 0.0), (70.0, 3.5)) and e.path.times is None
+    )
+    xosc_path, _ = export_scenario(s, tmp_path / "out")
+    assert load_scenario(xosc_path).actor("lead").events[0] == e
+    timing = '<TimeReference><Timing domainAbsoluteRelative="relative" scale="2" offset="0"/>'
+    timing += "</TimeReference>"
+    timed = _follow(_vertex(63.8, 0, 0) + _vertex(73.8, 0, 1.5), timing)
+    s = load_scenario(write_base(tmp_path, BASE.replace(BRAKE_ACTION, timed), "t.xosc"))
+    path = s.actor("lead").events[0].path
+    assert path.times == (0.0, 3.0)  # time * scale + offset
+    xosc_path, _ = export_scenario(s, tmp_path / "out2")
+    assert load_scenario(xosc_path).actor("lead").events[0].path == path
+    refusals = [
+        (
+            _follow(_vertex(0, 0) + _vertex(1, 0), mode="follow"),
+            "TrajectoryFollowingMode",
+            "followingMode must be position",
+        ),
+        (
+            _follow(_vertex(0, 0) + _vertex(1, 0), closed="true"),
+            "Trajectory",
+            "closed trajectories are not supported",
+        ),
+        (_follow(_vertex(0, 0)), "Polyline", "a polyline needs at least two vertices"),
+        (
+            _follow(_vertex(0, 0) + _vertex(1, 0), timing.replace("relative", "absolute")),
+            "Timing",
+            "absolute timing is not supported",
+        ),
+        (
+            _follow(_vertex(0, 0, 1) + _vertex(1, 0, 2), timing),
+            "Timing",
+            "a timed polyline needs a time on every vertex, the first at 0",
+        ),
+        (
+            _follow(_vertex(0, 0) + _vertex(1, 0))
+            .replace("<Polyline>", "<Clothoid/><X>")
+            .replace("</Polyline>", "</X>"),
+            "Shape",
+            "expected one trajectory shape, found 2",
+        ),
+    ]
+    for i, (xml, tag, reason) in enumerate(refusals):
+        path = write_base(tmp_path, BASE.replace(BRAKE_ACTION, xml), f"r{i}.xosc")
+        with pytest.raises(UserError) as exc:
+            load_scenario(path)
+        assert re.match(
+            rf"^{re.escape(str(path))}:\d+: <{tag}>: .*{re.escape(reason)}", str(exc.value)
+        ), str(exc.value)
+    boxed = BASE.replace(BRAKE_ACTION, plain).replace(
+        '<Center x="0" y="0" z="0.75"/>', '<Center x="1.2" y="0" z="0.75"/>'
+    )
+    with pytest.raises(UserError, match=r"<FollowTrajectoryAction>: lead's reference point is "):
+        load_scenario(write_base(tmp_path, boxed, "c.xosc"))

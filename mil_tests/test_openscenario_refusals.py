@@ -341,11 +341,19 @@ CASES = [
         "not supported (supported actions: PrivateAction, GlobalAction)",
     ),
     (
-        "follow-trajectory",
-        *_action("<PrivateAction><RoutingAction/></PrivateAction>"),
-        "RoutingAction",
+        "assign-route",
+        *_action(
+            "<PrivateAction><RoutingAction><AssignRouteAction/></RoutingAction></PrivateAction>"
+        ),
+        "AssignRouteAction",
+        "not supported (supported routing actions: FollowTrajectoryAction)",
+    ),
+    (
+        "appearance",
+        *_action("<PrivateAction><AppearanceAction/></PrivateAction>"),
+        "AppearanceAction",
         "not supported (supported private actions: LongitudinalAction, "
-        "LateralAction, SynchronizeAction)",
+        "LateralAction, SynchronizeAction, RoutingAction)",
     ),
     (
         "distance-action",

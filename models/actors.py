@@ -146,6 +146,56 @@ class Sync:
 
 
 @dataclass(frozen=True)
+class Polyline:
+    """A polyline of footprint-centre points (road x, y). Without `times` the actor moves along
+    it at its own speed from the path's point nearest to it; with `times` (s after the event,
+    from 0, increasing) it is at each vertex at its time, from the first vertex. The footprint
+    turns with the segments; past the last vertex it goes on straight."""
+
+    points: tuple[tuple[float, float], ...]
+    times: tuple[float, ...] | None = None
+
+    def lengths(self) -> tuple[float, ...]:
+        """Cumulative arc length at each vertex."""
+        out = [0.0]
+        for (x0, y0), (x1, y1) in zip(self.points, self.points[1:], strict=False):
+            out.append(out[-1] + math.hypot(x1 - x0, y1 - y0))
+        return tuple(out)
+
+    def at(self, s: float) -> tuple[float, float, float]:
+        """Point and heading at arc length s (clamped to the path)."""
+        cum = self.lengths()
+        k = 0
+        while k < len(cum) - 2 and s > cum[k + 1]:
+            k += 1
+        (x0, y0), (x1, y1) = self.points[k], self.points[k + 1]
+        seg = cum[k + 1] - cum[k]
+        u = 0.0 if seg == 0.0 else min(1.0, max(0.0, (s - cum[k]) / seg))
+        return x0 + u * (x1 - x0), y0 + u * (y1 - y0), math.atan2(y1 - y0, x1 - x0)
+
+    def nearest(self, x: float, y: float) -> float:
+        """Arc length of the path's point nearest to (x, y)."""
+        cum, best, best_s = self.lengths(), math.inf, 0.0
+        for k, ((x0, y0), (x1, y1)) in enumerate(zip(self.points, self.points[1:], strict=False)):
+            dx, dy = x1 - x0, y1 - y0
+            seg2 = dx * dx + dy * dy
+            u = 0.0 if seg2 == 0.0 else min(1.0, max(0.0, ((x - x0) * dx + (y - y0) * dy) / seg2))
+            d = math.hypot(x0 + u * dx - x, y0 + u * dy - y)
+            if d < best:
+                best, best_s = d, cum[k] + u * math.sqrt(seg2)
+        return best_s
+
+
+@dataclass(frozen=True)
+class Following:
+    """A path being followed: arc length done (untimed) or its start time (timed)."""
+
+    path: Polyline
+    s: float = 0.0
+    t0: float = 0.0
+
+
+@dataclass(frozen=True)
 class ActorEvent:
     when: Trigger
     accel: float | None = None  # m/s^2 along the heading
@@ -164,6 +214,7 @@ class ActorEvent:
     lateral_distance: float | None = None
     lateral_accel: float | None = None  # peak lateral acceleration, m/s^2
     sync: Sync | None = None
+    path: Polyline | None = None  # follow a polyline (its heading) from here
 
 
 @dataclass(frozen=True)
@@ -196,6 +247,7 @@ class ActorState:
     speed_profile: Profile | None = None  # a shaped speed transition under way
     lateral_profile: Profile | None = None  # a shaped lateral transition under way
     travelled: float = 0.0  # m along the path since t = 0 (for distance-based profiles)
+    following: Following | None = None  # a path being followed
 
     @property
     def vx(self) -> float:
@@ -258,6 +310,8 @@ def shape_integral(shape: str, p: float) -> float:
 def propagate(state: ActorState, h: float) -> ActorState:
     """The state after `h` seconds of the current motion (exact for piecewise-constant accel and
     for the shaped profiles)."""
+    if state.following is not None:
+        return _propagate_path(state, h)
     if state.speed_profile is not None or state.lateral_profile is not None:
         return _propagate_profiles(state, h)
     s, v_end, reached = _constant_accel(state, h)
@@ -339,6 +393,53 @@ def _propagate_profiles(state: ActorState, h: float) -> ActorState:
     )
 
 
+def _propagate_path(state: ActorState, h: float) -> ActorState:
+    f = state.following
+    path = f.path  # type: ignore[union-attr]
+    if path.times is None:
+        ds, moved = _speed_step(state, h)
+        s, total = f.s + ds, path.lengths()[-1]  # type: ignore[union-attr]
+        if s <= total:
+            x, y, heading = path.at(s)
+            follow: Following | None = replace(f, s=s)  # type: ignore[arg-type]
+        else:
+            x, y, heading = path.at(total)
+            x, y = x + (s - total) * math.cos(heading), y + (s - total) * math.sin(heading)
+            follow = None
+        return replace(
+            moved,
+            t=state.t + h,
+            x=x,
+            y=y,
+            heading=heading,
+            following=follow,
+            travelled=state.travelled + ds,
+        )
+    tau, times = state.t + h - f.t0, path.times  # type: ignore[union-attr]
+    k = 0
+    while k < len(times) - 2 and tau > times[k + 1]:
+        k += 1
+    (x0, y0), (x1, y1) = path.points[k], path.points[k + 1]
+    dt = times[k + 1] - times[k]
+    speed = math.hypot(x1 - x0, y1 - y0) / dt
+    heading = math.atan2(y1 - y0, x1 - x0)
+    u = (tau - times[k]) / dt
+    x, y = x0 + u * (x1 - x0), y0 + u * (y1 - y0)  # past the end: on, straight (u > 1)
+    return replace(
+        state,
+        t=state.t + h,
+        x=x,
+        y=y,
+        heading=heading,
+        speed=speed,
+        accel=0.0,
+        target_speed=None,
+        speed_profile=None,
+        following=None if tau >= times[-1] else f,
+        travelled=state.travelled + math.hypot(x - state.x, y - state.y),
+    )
+
+
 def profile_span(shape: str, v0: float, v1: float, event: ActorEvent) -> float:
     """The duration of a speed transition from v0 to v1 given by duration, distance or rate."""
     if event.duration is not None:
@@ -368,6 +469,33 @@ def apply_event(state: ActorState, event: ActorEvent) -> ActorState:
         span = profile_span(event.shape, state.speed, event.speed, event)
         prof = Profile(state.speed, event.speed, event.shape, span, t0=state.t)
         state = replace(state, accel=0.0, target_speed=None, speed_profile=prof)
+    if event.path is not None:
+        path = event.path
+        if path.times is None:
+            s = path.nearest(state.x, state.y)
+            x, y, heading = path.at(s)
+            follow = Following(path, s=s)
+        else:
+            (x, y), (x1, y1) = path.points[0], path.points[1]
+            heading = math.atan2(y1 - y, x1 - x)
+            follow = Following(path, t0=state.t)
+            dt = path.times[1] - path.times[0]
+            state = replace(
+                state,
+                speed=math.hypot(x1 - x, y1 - y) / dt,
+                accel=0.0,
+                target_speed=None,
+                speed_profile=None,
+            )
+        state = replace(
+            state,
+            x=x,
+            y=y,
+            heading=heading,
+            following=follow,
+            lateral_speed=0.0,
+            lateral_profile=None,
+        )
     if event.y is not None:
         span, by_distance = lateral_span(event, event.y - state.y)
         start = {"s0": state.travelled} if by_distance else {"t0": state.t}
@@ -393,6 +521,7 @@ def _apply_basic(state: ActorState, event: ActorEvent) -> ActorState:
     heading = state.heading if event.heading is None else event.heading
     lateral = state.lateral_speed if event.lateral_speed is None else event.lateral_speed
     touched = event.accel is not None or event.speed is not None
+    turned = event.heading is not None or event.lateral_speed is not None or event.y is not None
     return replace(
         state,
         speed=speed,
@@ -402,6 +531,7 @@ def _apply_basic(state: ActorState, event: ActorEvent) -> ActorState:
         lateral_speed=lateral,
         speed_profile=None if touched else profile,
         lateral_profile=None if event.lateral_speed is not None else state.lateral_profile,
+        following=None if turned else state.following,
     )
 
 

@@ -324,6 +324,19 @@ class _Writer:
                     value,
                 )
                 out.append(x.AbsoluteLaneChangeAction(lane_id, dyn, offset))
+        if e.path is not None:
+            traj = x.Trajectory(key.replace(".", "-") + "-path", False)
+            times = list(e.path.times) if e.path.times is not None else []
+            points = [x.WorldPosition(px, py, 0.0) for px, py in e.path.points]
+            traj.add_shape(x.Polyline(times, points))
+            if e.path.times is None:
+                out.append(x.FollowTrajectoryAction(traj, x.FollowingMode.position))
+            else:
+                out.append(
+                    x.FollowTrajectoryAction(
+                        traj, x.FollowingMode.position, x.ReferenceContext.relative, 1.0, 0.0
+                    )
+                )
         if e.sync is not None:
             sync = e.sync
             master_x = sync.ego_x + (self.ego_ref - sync.ego_offset)

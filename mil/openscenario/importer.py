@@ -37,7 +37,13 @@ _VEHICLE_TYPES = {
     "motorbike": "cyclist",
 }
 _PEDESTRIAN_TYPES = {"pedestrian": "pedestrian", "wheelchair": "pedestrian", "animal": "object"}
-_PRIVATE = ("LongitudinalAction", "LateralAction", "SynchronizeAction", "TeleportAction")
+_PRIVATE = (
+    "LongitudinalAction",
+    "LateralAction",
+    "SynchronizeAction",
+    "RoutingAction",
+    "TeleportAction",
+)
 _CONDITIONS = (
     "SimulationTimeCondition",
     "ParameterCondition",
@@ -550,7 +556,11 @@ class _Import:
             self.r = saved
 
     def _private(self, pa: etree._Element, e: Entity) -> dict[str, Any]:
-        act = only_child(pa, _PRIVATE[:3], "private action")
+        act = only_child(pa, _PRIVATE[:4], "private action")
+        if act.tag == "RoutingAction":
+            return self._trajectory(
+                only_child(act, ["FollowTrajectoryAction"], "routing action"), e
+            )
         if act.tag == "LongitudinalAction":
             speed = only_child(act, ["SpeedAction"], "longitudinal action")
             dyn = child(speed, "SpeedActionDynamics")
@@ -650,6 +660,59 @@ class _Import:
             raise refuse(dyn, "a lane offset needs a cubic or sinusoidal shape and maxLateralAcc")  # type: ignore
         y = self._bench(0.0, here.centre + self.r.number(target, "value"))[1]
         return {"y": y, "lateral_shape": shape, "lateral_accel": acc}
+
+    def _trajectory(self, act: etree._Element, e: Entity) -> dict[str, Any]:
+        """A FollowTrajectoryAction along a polyline: the bench's `path`."""
+        if (e.cx, e.cy) != (0.0, 0.0):
+            raise refuse(
+                act,
+                f"{e.name}'s reference point is not its bounding-box centre (a "
+                "path moves the centre)",
+            )
+        mode = act.find("TrajectoryFollowingMode")
+        if mode is not None and self.r.string(mode, "followingMode") != "position":
+            raise refuse(mode, "followingMode must be position (the path exactly)")
+        for key in ("initialDistanceOffset",):
+            if self.r.number(act, key, 0.0) != 0.0:
+                raise refuse(act, f"{key} is not supported")
+        ref = act.find("TrajectoryRef")
+        holder = ref if ref is not None else act
+        found = [c for c in children(holder) if c.tag in ("Trajectory", "CatalogReference")]
+        if len(found) != 1:
+            raise refuse(holder, "expected one Trajectory or CatalogReference")
+        traj, saved = found[0], self.r
+        if traj.tag == "CatalogReference":
+            traj, self.r = self.catalogs.entry(traj, self.r)
+            if traj.tag != "Trajectory":
+                raise refuse(traj, f"a {traj.tag} entry is not a Trajectory")
+        try:
+            if self.r.boolean(traj, "closed", False):
+                raise refuse(traj, "closed trajectories are not supported")
+            shape = only_child(child(traj, "Shape"), ["Polyline"], "trajectory shape")  # type: ignore
+            vertices = shape.findall("Vertex")
+            if len(vertices) < 2:
+                raise refuse(shape, "a polyline needs at least two vertices")
+            points = []
+            for v in vertices:
+                x, y, _ = self._position(child(v, "Position"))  # type: ignore[arg-type]
+                points.append(list(self._bench(x, y)))
+            times = [self.r.number(v, "time", None) for v in vertices]
+        finally:
+            self.r = saved
+        out: dict[str, Any] = {"path": points}
+        timing = act.find("TimeReference/Timing")
+        if timing is None:
+            return out
+        if self.r.string(timing, "domainAbsoluteRelative") != "relative":
+            raise refuse(timing, "absolute timing is not supported (relative: from the event)")
+        scale, offset = self.r.number(timing, "scale"), self.r.number(timing, "offset")
+        if None in times or times[0] + offset != 0.0:
+            raise refuse(
+                timing,
+                "a timed polyline needs a time on every vertex, the first at 0 (after offset)",
+            )
+        out["path_times"] = [(t + offset) * scale for t in times]  # type: ignore[operator]
+        return out
 
     def _sync(self, act: etree._Element, e: Entity) -> dict[str, Any]:
         master = self.r.string(act, "masterEntityRef")
