@@ -41,7 +41,16 @@ FORMAT = 1
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]*$")
 _REQUIRED = object()
 _TRIGGER_KEYS = TRIGGER_KINDS
-_TRIGGER_OPTIONS = ("point", "ego_offset", "along", "strict", "delay", "rising", "above")
+_TRIGGER_OPTIONS = (
+    "point",
+    "ego_offset",
+    "along",
+    "strict",
+    "delay",
+    "rising",
+    "above",
+    "started",
+)
 _SPEED_KINDS = ("ego_speed", "relative_speed", "own_speed")
 
 
@@ -362,8 +371,15 @@ class _Checker:
             "delay": self.number(tbl, "delay", key, 0.0, lo=0.0),
             "above": self.boolean(tbl, "above", key, False),
         }
-        if opts["above"] and given[0] == "time":
-            raise self.fail(f"{key}.above", "a time trigger fires once the time is reached")
+        if opts["above"] and given[0] in ("time", "after"):
+            raise self.fail(f"{key}.above", f"does not apply to {given[0]} triggers")
+        if given[0] == "after":
+            after = tbl["after"]
+            if isinstance(after, bool) or not isinstance(after, int) or after < 0:
+                raise self.fail(f"{key}.after", "expected the index of another event of this actor")
+            return Trigger(after=after, started=self.boolean(tbl, "started", key, False), **opts)
+        if "started" in tbl:
+            raise self.fail(f"{key}.started", "applies to after triggers only")
         if given[0] != "distance":
             for k in ("point", "ego_offset", "along"):
                 if k in tbl:
@@ -518,6 +534,13 @@ def _actors(c: _Checker, top: dict[str, Any], duration: float) -> tuple[ActorSpe
         events = []
         for j, e in enumerate(c.array_of_tables(a, "event", path)):
             events.append(_event(c, e, f"{path}.event.{j}", duration, start_gap))
+        for j, e in enumerate(events):
+            for leaf in e.when.leaves():
+                if leaf.after is not None and (leaf.after >= len(events) or leaf.after == j):
+                    raise c.fail(
+                        f"{path}.event.{j}.when.after",
+                        f"{leaf.after} is not another event of {name} (0..{len(events) - 1})",
+                    )
         visible = c.trigger(a["visible"], f"{path}.visible") if "visible" in a else None
         out.append(
             ActorSpec(
@@ -704,7 +727,9 @@ def _trigger_dict(t: Trigger) -> dict[str, Any]:
         if t.point is not None:
             out["point"] = list(t.point)
         out |= {"ego_offset": t.ego_offset, "along": t.along}
-    out |= {k: getattr(t, k) for k in ("strict", "rising", "delay", "above") if getattr(t, k)}
+    out |= {
+        k: getattr(t, k) for k in ("strict", "rising", "delay", "above", "started") if getattr(t, k)
+    }
     return out
 
 

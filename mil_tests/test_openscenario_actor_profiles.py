@@ -185,3 +185,20 @@ def test_following_a_polyline_at_speed_and_by_vertex_times() -> None:
                 expected = (6.0, 8.0 - 2.0 * (tau - 2.0))
             assert (x, y) == pytest.approx(expected, abs=1e-9)
     assert a.state.speed == pytest.approx(2.0)
+
+
+@pytest.mark.req("OSC-016")
+def test_an_event_after_another_starts_or_ends() -> None:
+    # event 0: a 2 s lane change from t = 1; event 1 when it ends (3 s, seen at most two points
+    # later: the profile ends within the step after 3 s, the end is seen at the point after it);
+    # event 2 when it starts
+    change = ActorEvent(Trigger(time=1.0), y=3.5, lateral_shape="cubic", lateral_duration=2.0)
+    after_end = ActorEvent(Trigger(after=0), speed=0.0)
+    at_start = ActorEvent(Trigger(after=0, started=True), heading=0.0)
+    a = _actor((change, after_end, at_start), speed=10.0)
+    _run(a, 4.0)
+    fired = dict((i, t) for t, i in a.fired)
+    assert fired[0] == pytest.approx(1.0, abs=1e-9)
+    assert fired[2] == pytest.approx(1.0, abs=1e-9)  # the same point: it comes later in order
+    assert 3.0 - 1e-9 <= fired[1] <= 3.02 + 1e-9
+    assert a.state.y == 3.5 and a.state.speed == 0.0

@@ -615,3 +615,49 @@ def test_follow_trajectory_maps_runs_and_round_trips(tmp_path: Path) -> None:
     )
     with pytest.raises(UserError, match=r"<FollowTrajectoryAction>: lead's reference point is "):
         load_scenario(write_base(tmp_path, boxed, "c.xosc"))
+
+
+@pytest.mark.req("OSC-016")
+def test_storyboard_element_state_conditions(tmp_path: Path) -> None:
+    from mil_tests.osc_refusal_base import SPEED
+
+    cond = '<ByValueCondition>\n<SimulationTimeCondition value="1" rule="greaterThan"/>\n'
+    cond += "</ByValueCondition>"
+    second = (
+        '<Event name="stop" priority="override"><Action name="stop-action">'
+        + SPEED.format(shape="step", value="0", dim="time", target="0")
+        + '</Action><StartTrigger><ConditionGroup><Condition name="after" delay="0" '
+        'conditionEdge="none"><ByValueCondition><StoryboardElementStateCondition '
+        'storyboardElementType="{kind}" storyboardElementRef="{ref}" state="{state}"/>'
+        "</ByValueCondition></Condition></ConditionGroup></StartTrigger></Event>"
+    )
+
+    def with_second(kind="event", ref="brake", state="endTransition") -> str:
+        return BASE.replace(
+            "</Maneuver>", second.format(kind=kind, ref=ref, state=state) + "</Maneuver>", 1
+        )
+
+    assert cond in BASE
+    s = load_scenario(write_base(tmp_path, with_second(), "a.xosc"))
+    events = s.actor("lead").events
+    assert events[1].when == Trigger(after=0)
+    xosc_path, _ = export_scenario(s, tmp_path / "out")
+    assert load_scenario(xosc_path).actor("lead").events[1].when == Trigger(after=0)
+    s = load_scenario(
+        write_base(tmp_path, with_second("action", "brake-action", "runningState"), "b.xosc")
+    )
+    assert s.actor("lead").events[1].when == Trigger(after=0, started=True)
+    refusals = [
+        (with_second(kind="act"), "storyboardElementType 'act': only events and actions"),
+        (with_second(state="standbyState"), "state 'standbyState' is not supported"),
+        (with_second(ref="nothing"), "no event or action 'nothing' of lead that can start"),
+    ]
+    for i, (text, reason) in enumerate(refusals):
+        path = write_base(tmp_path, text, f"r{i}.xosc")
+        with pytest.raises(UserError) as exc:
+            load_scenario(path)
+        assert re.match(
+            rf"^{re.escape(str(path))}:\d+: <StoryboardElementStateCondition>: "
+            f".*{re.escape(reason)}",
+            str(exc.value),
+        ), str(exc.value)

@@ -34,6 +34,7 @@ TRIGGER_KINDS = (
     "ego_speed",
     "relative_speed",
     "own_speed",
+    "after",
 )
 
 
@@ -76,6 +77,8 @@ class Trigger:
     ego_speed: float | None = None
     relative_speed: float | None = None
     own_speed: float | None = None
+    after: int | None = None  # another event of this actor: once it has ended (or `started`)
+    started: bool = False
     above: bool = False
     point: tuple[float, float] | None = None
     ego_offset: float = 0.0
@@ -95,7 +98,12 @@ class Trigger:
     def plain(self) -> bool:
         """A time or gap trigger with no option: the bench's original kinds."""
         options = self.strict or self.delay or self.rising or self.any_of or self.above
-        return not (self.reads_ego or options or self.own_speed is not None)
+        own = self.own_speed is not None or self.after is not None
+        return not (self.reads_ego or options or own)
+
+    def leaves(self) -> tuple[Trigger, ...]:
+        """The simple triggers this one is made of (itself, when it is simple)."""
+        return tuple(leaf for g in self.any_of for t in g for leaf in t.leaves()) or (self,)
 
     def fired(self, t: float, gap: float) -> bool:
         if self.time is not None:
@@ -559,6 +567,12 @@ class Actor:
         self._since: dict[Any, float] = {}  # event (or leaf) key: when its condition first held
         self._was_false: set[Any] = set()  # keys whose rising-edge condition was false once
         self._sync: Sync | None = None
+        # storyboard states, kept only when a trigger refers to another event
+        self._track = any(leaf.after is not None for e in spec.events for leaf in e.when.leaves())
+        self._started: set[int] = set()
+        self._ended: set[int] = set()
+        self._claims: dict[int, set[str]] = {}
+        self._owner: dict[str, int] = {}
 
     def near_face_x(self) -> float:
         """x of the footprint's face nearest to an ego coming from -x."""
@@ -568,6 +582,8 @@ class Actor:
     def update(self, t: float, gap: float, ego: EgoView | None = None) -> None:
         """Fire the events (in file order) and the reveal whose triggers hold at `t` and `gap`
         (and `ego`, for the triggers that read it), then steer a synchronisation under way."""
+        if self._track:
+            self._settle()
         for i in list(self._pending):
             event = self.spec.events[i]
             if self._fires(i, event.when, t, gap, ego):
@@ -576,10 +592,37 @@ class Actor:
                 self.fired.append((t, i))
                 if event.sync is not None:
                     self._sync = event.sync
+                if self._track:
+                    self._claim(i, event)
         if not self.revealed and self.spec.visible is not None:
             self.revealed = self.spec.visible.fired(t, gap)
         if self._sync is not None and ego is not None:
             self._steer_sync(self._sync, ego)
+
+    def _claim(self, i: int, event: ActorEvent) -> None:
+        """Event i started: the parts of the motion it now drives."""
+        parts = {
+            "speed": event.accel is not None or event.speed is not None,
+            "lateral": event.y is not None,
+            "sync": event.sync is not None,
+            "path": event.path is not None,
+        }
+        self._claims[i] = {k for k, v in parts.items() if v}
+        for part in self._claims[i]:
+            self._owner[part] = i
+        self._started.add(i)
+
+    def _settle(self) -> None:
+        """Mark ended the events whose motion has settled (or been taken over by a later one)."""
+        idle = {
+            "speed": self.state.speed_profile is None and self.state.accel == 0.0,
+            "lateral": self.state.lateral_profile is None,
+            "sync": self._sync is None,
+            "path": self.state.following is None,
+        }
+        for i in self._started - self._ended:
+            if all(self._owner.get(p) != i or idle[p] for p in self._claims[i]):
+                self._ended.add(i)
 
     def _fires(self, i: Any, when: Trigger, t: float, gap: float, ego: EgoView | None) -> bool:
         """Whether `when` fires now; `i` keys its delay and edge state (an event, a leaf)."""
@@ -591,7 +634,10 @@ class Actor:
                 for g, group in enumerate(when.any_of)
             ]
             return any(all(group) for group in held)
-        holds = when.holds(t, gap, ego, self.state)
+        if when.after is not None:
+            holds = when.after in (self._started if when.started else self._ended)
+        else:
+            holds = when.holds(t, gap, ego, self.state)
         if when.rising and i not in self._was_false:
             if not holds:
                 self._was_false.add(i)

@@ -175,13 +175,13 @@ class _Writer:
                 a.name, x.TeleportAction(x.WorldPosition(a.x, a.y, 0.0, a.heading))
             )
             init.add_init_action(a.name, self._step_speed(a.speed))
-            events = list(a.events)
+            events = list(enumerate(a.events))  # by their index in the bench's list
             if a.lateral_speed != 0.0:
                 init.add_init_action(a.name, self._drift(a, i, events))
             group = x.ManeuverGroup(f"{a.name}-group")
             group.add_actor(a.name)
             man = x.Maneuver(f"{a.name}-maneuver")
-            for j, e in enumerate(events):
+            for j, e in events:
                 man.add_event(self._event(a, e, f"actor.{a.name}.event.{j}"))
             if events:
                 group.add_maneuver(man)
@@ -197,17 +197,20 @@ class _Writer:
             v, x.TransitionDynamics(x.DynamicsShapes.step, x.DynamicsDimension.time, 0.0)
         )
 
-    def _drift(self, a: ActorSpec, i: int, events: list[ActorEvent]) -> Any:
+    def _drift(self, a: ActorSpec, i: int, events: list[tuple[int, ActorEvent]]) -> Any:
         """A lateral speed from the start until a timed event stops it: a linear lane change."""
-        ends = [k for k, e in enumerate(events) if e.lateral_speed is not None or e.y is not None]
+        ends = [
+            k for k, (_, e) in enumerate(events) if e.lateral_speed is not None or e.y is not None
+        ]
         key = f"actor.{a.name}.lateral_speed"
-        if not ends or events[ends[0]].lateral_speed != 0.0 or not events[ends[0]].when.plain:
+        first = events[ends[0]][1] if ends else None
+        if first is None or first.lateral_speed != 0.0 or not first.when.plain:
             raise self.refuse(
                 key,
                 "a lateral drift exports only when a later timed event sets "
                 "lateral_speed = 0 (a linear lane change over that time)",
             )
-        end = events[ends[0]]
+        end = first
         if end.when.time is None or end.when.time <= 0.0 or _only_lateral(end) is False:
             raise self.refuse(
                 key, "a lateral drift must be stopped by a time event that does nothing else"
@@ -365,6 +368,15 @@ class _Writer:
         if t.time is not None:
             rule = x.Rule.greaterThan if t.strict else x.Rule.greaterOrEqual
             return x.ValueTrigger(key, t.delay, edge, x.SimulationTimeCondition(t.time, rule))
+        if t.after is not None:
+            state = (
+                x.StoryboardElementState.startTransition
+                if t.started
+                else (x.StoryboardElementState.endTransition)
+            )
+            name = f"actor-{a.name}-event-{t.after}"
+            cond = x.StoryboardElementStateCondition(x.StoryboardElementType.event, name, state)
+            return x.ValueTrigger(key, t.delay, edge, cond)
         if t.above:
             rule = x.Rule.greaterThan if t.strict else x.Rule.greaterOrEqual
         else:

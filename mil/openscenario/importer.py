@@ -47,6 +47,7 @@ _PRIVATE = (
 _CONDITIONS = (
     "SimulationTimeCondition",
     "ParameterCondition",
+    "StoryboardElementStateCondition",
     "RelativeDistanceCondition",
     "DistanceCondition",
     "TimeHeadwayCondition",
@@ -64,6 +65,15 @@ _COMPARE = {
 }
 _ABOVE = {"greaterThan": True, "greaterOrEqual": False, "equalTo": False}
 _SHAPES = {"linear": "linear", "cubic": "cubic", "sinusoidal": "sinusoidal"}
+
+
+@dataclass(frozen=True)
+class _StateRef:
+    """A StoryboardElementStateCondition's element, resolved once every event is mapped."""
+
+    name: str
+    el: etree._Element
+    started: bool
 
 
 @dataclass
@@ -151,6 +161,7 @@ class _Import:
         self.init_lateral: dict[str, dict[str, Any]] = {}
         self.friction: float | None = None
         self.ego_name = ego
+        self.named: dict[tuple[str, str | None], list[dict[str, Any]]] = {}
 
     # ---- top level
     def document(self) -> dict[str, Any]:
@@ -215,6 +226,7 @@ class _Import:
             events = list(self.events.get(e.name, []))
             if "end" in lateral:
                 events.insert(0, lateral["end"])
+            self._resolve(e.name, events)
             if events:
                 a["event"] = events
             _apply_properties(a, e)
@@ -551,7 +563,10 @@ class _Import:
                     change = self._private(body, self.entities[name])
                     # an event timed past the StopTrigger can never fire: it is left out
                     if when is not None and _may_fire(when, self.duration):
-                        self.events.setdefault(name, []).append({"when": when, **change})
+                        bench = {"when": when, **change}
+                        self.events.setdefault(name, []).append(bench)
+                        self.named.setdefault((name, event.get("name")), []).append(bench)
+                        self.named[(name, action.get("name"))] = [bench]
         finally:
             self.r = saved
 
@@ -792,13 +807,15 @@ class _Import:
             opts["delay"] = delay
         by = only_child(cond, ["ByValueCondition", "ByEntityCondition"], "condition")
         if by.tag == "ByValueCondition":
-            c = only_child(by, _CONDITIONS[:2], "value condition")
+            c = only_child(by, _CONDITIONS[:3], "value condition")
             if c.tag == "ParameterCondition":
                 return {"time": 0.0, **opts} if self._parameter_holds(c) else None
+            if c.tag == "StoryboardElementStateCondition":
+                return {"after": self._state_ref(c), **opts}
             rule = self._rule(c, _ABOVE)
             return {"time": r.number(c, "value"), **({"strict": True} if rule else {}), **opts}
         refs = [r.string(x, "entityRef") for x in by.findall("TriggeringEntities/EntityRef")]
-        c = only_child(child(by, "EntityCondition"), _CONDITIONS[2:], "entity condition")  # type: ignore
+        c = only_child(child(by, "EntityCondition"), _CONDITIONS[3:], "entity condition")  # type: ignore
         if c.tag == "ReachPositionCondition":
             opts["strict"] = True  # within the tolerance
         else:
@@ -862,6 +879,47 @@ class _Import:
             raise refuse(c, "supported: freespace, longitudinal (the gap along the road)")
         key = "headway" if c.tag == "TimeHeadwayCondition" else "ttc"
         return {key: value, **opts}
+
+    def _state_ref(self, c: etree._Element) -> _StateRef:
+        kind = self.r.string(c, "storyboardElementType")
+        if kind not in ("event", "action"):
+            raise refuse(
+                c,
+                f"storyboardElementType {kind!r}: only events and actions of the "
+                "same actor are supported",
+            )
+        state = self.r.string(c, "state")
+        states = {
+            "startTransition": True,
+            "runningState": True,
+            "endTransition": False,
+            "completeState": False,
+        }
+        if state not in states:
+            raise refuse(c, f"state {state!r} is not supported ({', '.join(states)})")
+        return _StateRef(self.r.string(c, "storyboardElementRef"), c, states[state])
+
+    def _resolve(self, actor: str, events: list[dict[str, Any]]) -> None:
+        """Turn state references into the index of the same actor's bench event."""
+        for ev in events:
+            groups = ev["when"]["any"] if "any" in ev["when"] else [[ev["when"]]]
+            for leaf in (leaf for g in groups for leaf in g):
+                ref = leaf.get("after")
+                if not isinstance(ref, _StateRef):
+                    continue
+                targets = self.named.get((actor, ref.name))
+                if targets is None:
+                    raise refuse(
+                        ref.el,
+                        f"no event or action {ref.name!r} of {actor} that can "
+                        "start (a state condition refers to the same actor's events)",
+                    )
+                if len(targets) != 1:
+                    raise refuse(ref.el, f"{ref.name!r} has several actions: refer to one")
+                index = next(k for k, other in enumerate(events) if other is targets[0])
+                leaf["after"] = index
+                if ref.started:
+                    leaf["started"] = True
 
     def _distance(self, c: etree._Element, opts: dict[str, Any]) -> dict[str, Any]:
         freespace, kind = self.r.boolean(c, "freespace"), self._distance_type(c)
