@@ -26,6 +26,7 @@ from models.actors import (
     TRIGGER_KINDS,
     ActorEvent,
     ActorSpec,
+    Keep,
     Polyline,
     Sync,
     Trigger,
@@ -565,8 +566,9 @@ _LATERAL = ["lateral_shape", "lateral_duration", "lateral_distance", "lateral_ac
 
 
 def _event(c: _Checker, value: Any, path: str, duration: float, start_gap: float) -> ActorEvent:
-    actions = ["accel", "speed", "heading", "lateral_speed", "y", "sync", "path"]
-    tbl = c.table(value, path, ["when", *actions, *_SHAPED, *_LATERAL, "path_times"])
+    actions = ["accel", "speed", "heading", "lateral_speed", "y", "sync", "path", "keep"]
+    extra = ["path_times", "relative_to", "factor"]
+    tbl = c.table(value, path, ["when", *actions, *_SHAPED, *_LATERAL, *extra])
     if "when" not in tbl:
         raise c.fail(f"{path}.when", "missing (required), for example when = { time = 2.0 }")
     when = c.trigger(tbl["when"], f"{path}.when", ego_kinds=True)
@@ -580,16 +582,39 @@ def _event(c: _Checker, value: Any, path: str, duration: float, start_gap: float
         )
     if not any(k in tbl for k in actions):
         raise c.fail(path, f"does nothing: give at least one of {', '.join(actions)}")
+    relative = c.string(tbl, "relative_to", path, None)
+    if relative not in (None, "ego", "self"):
+        raise c.fail(f"{path}.relative_to", f"must be ego or self, got {relative!r}")
+    if relative is not None and "speed" not in tbl:
+        raise c.fail(f"{path}.relative_to", "applies with speed (the change, or the factor)")
+    factor = c.boolean(tbl, "factor", path, False)
+    if factor and relative is None:
+        raise c.fail(f"{path}.factor", "applies with relative_to only")
+    lo_speed = 0.0 if relative is None or factor else -70.0
     return ActorEvent(
         when=when,
         accel=c.number(tbl, "accel", path, None, lo=-15.0, hi=15.0),
-        speed=c.number(tbl, "speed", path, None, lo=0.0, hi=70.0),
+        speed=c.number(tbl, "speed", path, None, lo=lo_speed, hi=70.0),
         heading=c.number(tbl, "heading", path, None, lo=-2 * math.pi, hi=2 * math.pi),
         lateral_speed=c.number(tbl, "lateral_speed", path, None, lo=-20.0, hi=20.0),
         **_shaped(c, tbl, path),
         **_lateral(c, tbl, path),
         sync=_sync(c, tbl["sync"], f"{path}.sync") if "sync" in tbl else None,
         path=_path(c, tbl, path),
+        keep=_keep(c, tbl["keep"], f"{path}.keep") if "keep" in tbl else None,
+        relative_to=relative,
+        factor=factor,
+    )
+
+
+def _keep(c: _Checker, value: Any, path: str) -> Keep:
+    tbl = c.table(value, path, ["distance", "time_gap", "freespace", "ego_offset", "continuous"])
+    key = _one_of(c, tbl, ["distance", "time_gap"], path, "keeping a distance")
+    return Keep(
+        **{key: c.number(tbl, key, path, lo=0.0)},
+        freespace=c.boolean(tbl, "freespace", path, True),
+        ego_offset=c.number(tbl, "ego_offset", path, 0.0),
+        continuous=c.boolean(tbl, "continuous", path, True),
     )
 
 
@@ -738,6 +763,21 @@ def _event_dict(e: ActorEvent) -> dict[str, Any]:
     d = _drop_none({"when": _trigger_dict(e.when), **{k: getattr(e, k) for k in keys}})
     if e.y is not None:
         d |= _drop_none({k: getattr(e, k) for k in _LATERAL})
+    if e.relative_to is not None:
+        d["relative_to"] = e.relative_to
+        if e.factor:
+            d["factor"] = True
+    if e.keep is not None:
+        k = e.keep
+        d["keep"] = _drop_none(
+            {
+                "distance": k.distance,
+                "time_gap": k.time_gap,
+                "freespace": k.freespace,
+                "ego_offset": k.ego_offset,
+                "continuous": k.continuous,
+            }
+        )
     if e.path is not None:
         d["path"] = [list(p) for p in e.path.points]
         if e.path.times is not None:

@@ -202,3 +202,32 @@ def test_an_event_after_another_starts_or_ends() -> None:
     assert fired[2] == pytest.approx(1.0, abs=1e-9)  # the same point: it comes later in order
     assert 3.0 - 1e-9 <= fired[1] <= 3.02 + 1e-9
     assert a.state.y == 3.5 and a.state.speed == 0.0
+
+
+@pytest.mark.req("OSC-017")
+def test_keeping_a_distance_and_relative_speeds() -> None:
+    from models.actors import Keep
+
+    def braking(t: float) -> EgoView:  # from 20 m/s at 4 m/s^2, from x_front = 0
+        return EgoView(20.0 * t - 2.0 * t * t, 0.0, 0.0, max(0.0, 20.0 - 4.0 * t))
+
+    # 12 m from the ego front to its near face (half length 2 m), at the ego's speed
+    a = _actor((ActorEvent(Trigger(time=0.0), keep=Keep(distance=12.0)),), x=80.0)
+    for t, x, _ in _run(a, 2.0, ego=braking):
+        ego = braking(t - 0.01)  # held at the last point, then advanced one step at its speed
+        assert x == pytest.approx(ego.x_front + 12.0 + 2.0 + ego.speed * 0.01, abs=1e-9)
+    # a time gap of 1 s at the ego's speed, placed once (not continuous), then on at its speed
+    once = Keep(time_gap=1.0, continuous=False)
+    a = _actor((ActorEvent(Trigger(time=1.0), keep=once),), x=80.0)
+    _run(a, 3.0, ego=braking)
+    x1 = braking(1.0).x_front + 16.0 + 2.0
+    assert a.state.x == pytest.approx(x1 + 16.0 * 2.0, abs=1e-9) and a.state.speed == 16.0
+    # 5 m/s slower than the ego when it fires (at 1 s: 16 - 5), and its own speed times 0.5
+    rel = ActorEvent(Trigger(time=1.0), speed=-5.0, relative_to="ego")
+    half = ActorEvent(Trigger(time=2.0), speed=0.5, relative_to="self", factor=True)
+    a = _actor((rel, half), x=80.0, speed=30.0)
+    _run(a, 1.5, ego=braking)
+    assert a.state.speed == pytest.approx(11.0, abs=1e-12)
+    a = _actor((rel, half), x=80.0, speed=30.0)
+    _run(a, 2.5, ego=braking)
+    assert a.state.speed == pytest.approx(5.5, abs=1e-12)

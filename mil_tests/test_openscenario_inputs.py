@@ -661,3 +661,48 @@ def test_storyboard_element_state_conditions(tmp_path: Path) -> None:
             f".*{re.escape(reason)}",
             str(exc.value),
         ), str(exc.value)
+
+
+@pytest.mark.req("OSC-017")
+def test_distance_keeping_and_relative_speed_actions_map_and_round_trip(tmp_path: Path) -> None:
+    from mil_tests.osc_refusal_base import BRAKE_ACTION, SPEED
+
+    keep = (
+        '<PrivateAction><LongitudinalAction><LongitudinalDistanceAction entityRef="Ego" '
+        'freespace="true" continuous="true" distance="12" displacement="leadingReferencedEntity"'
+        ' coordinateSystem="entity"/></LongitudinalAction></PrivateAction>'
+    )
+    s = load_scenario(write_base(tmp_path, BASE.replace(BRAKE_ACTION, keep), "k.xosc"))
+    e = s.actor("lead").events[0]
+    assert e.keep is not None and (e.keep.distance, e.keep.freespace, e.keep.continuous) == (
+        12.0,
+        True,
+        True,
+    )
+    xosc_path, _ = export_scenario(s, tmp_path / "out")
+    assert load_scenario(xosc_path).actor("lead").events[0] == e
+    rel = SPEED.replace(
+        '<AbsoluteTargetSpeed value="{target}"/>',
+        '<RelativeTargetSpeed entityRef="Ego" value="-5" speedTargetValueType="delta" '
+        'continuous="false"/>',
+    ).format(shape="linear", value="3", dim="rate")
+    s = load_scenario(write_base(tmp_path, BASE.replace(BRAKE_ACTION, rel), "r.xosc"))
+    e = s.actor("lead").events[0]
+    assert (e.speed, e.relative_to, e.accel) == (-5.0, "ego", 3.0)
+    xosc_path, _ = export_scenario(s, tmp_path / "out2")
+    assert load_scenario(xosc_path).actor("lead").events[0] == e
+    refusals = [
+        (keep.replace('entityRef="Ego"', 'entityRef="lead"'), "a distance to the ego only"),
+        (
+            keep.replace("leadingReferencedEntity", "trailingReferencedEntity"),
+            "displacement must be leadingReferencedEntity",
+        ),
+        (keep.replace('distance="12"', 'distance="12" timeGap="1"'), "give one of distance or "),
+        (
+            rel.replace('continuous="false"', 'continuous="true"'),
+            "a continuous relative speed is not supported",
+        ),
+    ]
+    for i, (xml, reason) in enumerate(refusals):
+        with pytest.raises(UserError, match=re.escape(reason)):
+            load_scenario(write_base(tmp_path, BASE.replace(BRAKE_ACTION, xml), f"x{i}.xosc"))

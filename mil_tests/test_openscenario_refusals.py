@@ -358,11 +358,11 @@ CASES = [
     (
         "distance-action",
         *_action(
-            "<PrivateAction><LongitudinalAction><LongitudinalDistanceAction/>"
+            "<PrivateAction><LongitudinalAction><SpeedProfileAction/>"
             "</LongitudinalAction></PrivateAction>"
         ),
-        "LongitudinalDistanceAction",
-        "not supported (supported longitudinal actions: SpeedAction)",
+        "SpeedProfileAction",
+        "not supported (supported longitudinal actions: SpeedAction, LongitudinalDistanceAction)",
     ),
     (
         "relative-speed",
@@ -469,10 +469,10 @@ CASES = [
     (
         "state-condition",
         TIME_CONDITION,
-        "<StoryboardElementStateCondition storyboardElementType="
-        '"act" storyboardElementRef="act" state="runningState"/>',
-        "StoryboardElementStateCondition",
-        "not supported (supported value conditions: SimulationTimeCondition, ParameterCondition)",
+        '<TimeOfDayCondition dateTime="2026-01-01T12:00:00" rule="greaterThan"/>',
+        "TimeOfDayCondition",
+        "not supported (supported value conditions: SimulationTimeCondition, ParameterCondition, "
+        "StoryboardElementStateCondition)",
     ),
     (
         "speed-condition",
@@ -637,13 +637,13 @@ MULTI = [
                 BRAKE_ACTION,
                 SPEED.replace(
                     '<AbsoluteTargetSpeed value="{target}"/>',
-                    '<RelativeTargetSpeed entityRef="lead" value="1" speedTargetValueType="delta" '
+                    '<RelativeTargetSpeed entityRef="ghost" value="1" speedTargetValueType="delta" '
                     'continuous="false"/>',
                 ).format(shape="step", value="0", dim="time"),
             )
         ],
         "RelativeTargetSpeed",
-        "relative speed targets are supported in the Init only",
+        "entityRef 'ghost': speeds relative to the ego or the actor itself are supported",
     ),
     (
         "reference-point",

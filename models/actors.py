@@ -195,6 +195,20 @@ class Polyline:
 
 
 @dataclass(frozen=True)
+class Keep:
+    """Hold the actor (heading along +x) `distance` m, or `time_gap` s at the ego's speed, ahead
+    of the ego: from its front bumper to the actor's near face (`freespace`), or from the ego
+    point `ego_offset` m behind its front to the actor's centre; at the ego's speed. While
+    `continuous` it is held at every communication point; otherwise it is placed once."""
+
+    distance: float | None = None
+    time_gap: float | None = None
+    freespace: bool = True
+    ego_offset: float = 0.0
+    continuous: bool = True
+
+
+@dataclass(frozen=True)
 class Following:
     """A path being followed: arc length done (untimed) or its start time (timed)."""
 
@@ -223,6 +237,9 @@ class ActorEvent:
     lateral_accel: float | None = None  # peak lateral acceleration, m/s^2
     sync: Sync | None = None
     path: Polyline | None = None  # follow a polyline (its heading) from here
+    keep: Keep | None = None  # hold a distance ahead of the ego
+    relative_to: str | None = None  # "ego" or "self": `speed` is a change (or a factor) of its
+    factor: bool = False  # speed, taken when the event fires
 
 
 @dataclass(frozen=True)
@@ -567,6 +584,7 @@ class Actor:
         self._since: dict[Any, float] = {}  # event (or leaf) key: when its condition first held
         self._was_false: set[Any] = set()  # keys whose rising-edge condition was false once
         self._sync: Sync | None = None
+        self._keep: Keep | None = None
         # storyboard states, kept only when a trigger refers to another event
         self._track = any(leaf.after is not None for e in spec.events for leaf in e.when.leaves())
         self._started: set[int] = set()
@@ -587,7 +605,13 @@ class Actor:
         for i in list(self._pending):
             event = self.spec.events[i]
             if self._fires(i, event.when, t, gap, ego):
+                if event.relative_to is not None:
+                    event = self._absolute(event, ego)
                 self.state = apply_event(self.state, event)
+                if event.keep is not None:
+                    self._keep = event.keep
+                elif event.accel is not None or event.speed is not None:
+                    self._keep = None  # a later speed change takes the motion over
                 self._pending.remove(i)
                 self.fired.append((t, i))
                 if event.sync is not None:
@@ -598,11 +622,35 @@ class Actor:
             self.revealed = self.spec.visible.fired(t, gap)
         if self._sync is not None and ego is not None:
             self._steer_sync(self._sync, ego)
+        if self._keep is not None and ego is not None:
+            self._hold(self._keep, ego)
+
+    def _absolute(self, event: ActorEvent, ego: EgoView | None) -> ActorEvent:
+        """The event with its relative speed target made absolute at this moment."""
+        if event.relative_to == "ego" and ego is None:
+            raise ValueError("a speed relative to the ego needs the ego's state")
+        base = ego.speed if event.relative_to == "ego" else self.state.speed  # type: ignore
+        target = base * event.speed if event.factor else base + event.speed  # type: ignore
+        return replace(event, speed=max(0.0, target), relative_to=None, factor=False)
+
+    def _hold(self, keep: Keep, ego: EgoView) -> None:
+        d = keep.distance if keep.distance is not None else keep.time_gap * ego.speed  # type: ignore
+        half = half_extent_x(self.spec.length, self.spec.width, self.state.heading)
+        if keep.freespace:
+            x = ego.x_front + d + half
+        else:
+            x = ego.point(keep.ego_offset)[0] + d
+        self.state = replace(
+            self.state, x=x, speed=ego.speed, accel=0.0, target_speed=None, speed_profile=None
+        )
+        if not keep.continuous:
+            self._keep = None
 
     def _claim(self, i: int, event: ActorEvent) -> None:
         """Event i started: the parts of the motion it now drives."""
         parts = {
             "speed": event.accel is not None or event.speed is not None,
+            "keep": event.keep is not None,
             "lateral": event.y is not None,
             "sync": event.sync is not None,
             "path": event.path is not None,
@@ -618,6 +666,7 @@ class Actor:
             "speed": self.state.speed_profile is None and self.state.accel == 0.0,
             "lateral": self.state.lateral_profile is None,
             "sync": self._sync is None,
+            "keep": self._keep is None,
             "path": self.state.following is None,
         }
         for i in self._started - self._ended:

@@ -283,7 +283,44 @@ class _Writer:
                 f"{key}.lateral_speed",
                 "a lateral speed has no OpenSCENARIO action (give y with a lateral shape)",
             )
-        if e.shape is not None:
+        if e.keep is not None:
+            k = e.keep
+            if not k.freespace and k.ego_offset != self.ego_ref:
+                raise self.refuse(
+                    f"{key}.keep.ego_offset",
+                    "held from the ego's front (freespace) "
+                    f"or its reference point ({self.ego_ref:g} m behind it)",
+                )
+            out.append(
+                x.LongitudinalDistanceAction(
+                    "Ego",
+                    freespace=k.freespace,
+                    continuous=k.continuous,
+                    distance=k.distance,
+                    timeGap=k.time_gap,
+                    displacement=x.LongitudinalDisplacement.leadingReferencedEntity,
+                )
+            )
+        if e.relative_to is not None:
+            entity = "Ego" if e.relative_to == "ego" else a.name
+            kind = x.SpeedTargetValueType.factor if e.factor else x.SpeedTargetValueType.delta
+            if e.shape is not None:
+                dim, value = next(
+                    (d, v)
+                    for d, v in (("time", e.duration), ("distance", e.distance), ("rate", e.rate))
+                    if v is not None
+                )
+                dyn = x.TransitionDynamics(
+                    getattr(x.DynamicsShapes, e.shape), getattr(x.DynamicsDimension, dim), value
+                )
+            elif e.accel is not None:
+                dyn = x.TransitionDynamics(
+                    x.DynamicsShapes.linear, x.DynamicsDimension.rate, abs(e.accel)
+                )
+            else:
+                dyn = x.TransitionDynamics(x.DynamicsShapes.step, x.DynamicsDimension.time, 0.0)
+            out.append(x.RelativeSpeedAction(e.speed, entity, dyn, kind, continuous=False))
+        elif e.shape is not None:
             dim, value = next(
                 (d, v)
                 for d, v in (("time", e.duration), ("distance", e.distance), ("rate", e.rate))

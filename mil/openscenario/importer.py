@@ -577,14 +577,75 @@ class _Import:
                 only_child(act, ["FollowTrajectoryAction"], "routing action"), e
             )
         if act.tag == "LongitudinalAction":
-            speed = only_child(act, ["SpeedAction"], "longitudinal action")
+            speed = only_child(
+                act, ["SpeedAction", "LongitudinalDistanceAction"], "longitudinal action"
+            )
+            if speed.tag == "LongitudinalDistanceAction":
+                return {"keep": self._keep(speed, e)}
             dyn = child(speed, "SpeedActionDynamics")
+            relative = self._relative_target(speed, e)
+            if relative is not None:
+                return {**self._speed_change(dyn, relative["speed"], e, relative=True), **relative}
             return self._speed_change(dyn, self._speed_target(speed, e, init=False), e)  # type: ignore
         if act.tag == "LateralAction":
             return self._lateral(act, e)
         return {"sync": self._sync(act, e)}
 
     # ---- actions
+    def _relative_target(self, speed: etree._Element, e: Entity) -> dict[str, Any] | None:
+        """A RelativeTargetSpeed after the Init: a change (or factor) of the ego's or its own
+        speed, taken when the event fires; None for an absolute target."""
+        target = child(speed, "SpeedActionTarget").find("RelativeTargetSpeed")  # type: ignore
+        if target is None:
+            return None
+        ref = self.r.string(target, "entityRef")
+        if ref not in (self.ego_name, e.name):
+            raise refuse(
+                target,
+                f"entityRef {ref!r}: speeds relative to the ego or the actor itself are supported",
+            )
+        if self.r.boolean(target, "continuous", False):
+            raise refuse(target, "a continuous relative speed is not supported")
+        kind = self.r.string(target, "speedTargetValueType", "delta")
+        if kind not in ("delta", "factor"):
+            raise refuse(target, f"speedTargetValueType {kind!r} is not supported")
+        out: dict[str, Any] = {
+            "speed": self.r.number(target, "value"),
+            "relative_to": "ego" if ref == self.ego_name else "self",
+        }
+        if kind == "factor":
+            out["factor"] = True
+        return out
+
+    def _keep(self, act: etree._Element, e: Entity) -> dict[str, Any]:
+        """A LongitudinalDistanceAction ahead of the ego, without dynamic constraints."""
+        if self.r.string(act, "entityRef") != self.ego_name:
+            raise refuse(act, "a distance to the ego only is supported")
+        if self.r.string(act, "displacement", "") != "leadingReferencedEntity":
+            raise refuse(act, "displacement must be leadingReferencedEntity (the actor ahead)")
+        if act.find("DynamicConstraints") is not None:
+            raise refuse(
+                act.find("DynamicConstraints"),
+                "dynamic constraints are not supported (the distance is held exactly)",
+            )
+        if e.pose is None or e.pose[2] != 0.0:
+            raise refuse(act, f"{e.name} must head along the road (heading 0)")
+        if self.r.string(act, "coordinateSystem", "entity") not in ("entity", "road", "lane"):
+            raise refuse(act, "coordinateSystem must be entity, road or lane")
+        distance, gap = self.r.number(act, "distance", None), self.r.number(act, "timeGap", None)
+        if (distance is None) == (gap is None):
+            raise refuse(act, "give one of distance or timeGap")
+        freespace = self.r.boolean(act, "freespace")
+        if not freespace and (e.cx, e.cy) != (0.0, 0.0):
+            raise refuse(act, f"{e.name}'s reference point is not its bounding-box centre")
+        out: dict[str, Any] = {"distance": distance} if distance is not None else {"time_gap": gap}
+        out |= {
+            "freespace": freespace,
+            "ego_offset": 0.0 if freespace else self.ego_offset,
+            "continuous": self.r.boolean(act, "continuous"),
+        }
+        return out
+
     def _speed_target(self, speed: etree._Element, e: Entity, init: bool) -> float:
         target = only_child(
             child(speed, "SpeedActionTarget"),
@@ -596,15 +657,15 @@ class _Import:
         ref = self.entities.get(self.r.string(target, "entityRef"))
         if not init or ref is None or self.r.boolean(target, "continuous", False):
             raise refuse(
-                target,
-                "relative speed targets are supported in the Init only, to a "
-                "placed entity, not continuous",
+                target, "a relative speed in the Init needs a placed entity and is not continuous"
             )
         value = self.r.number(target, "value")
         kind = self.r.string(target, "speedTargetValueType", "delta")
         return ref.speed + value if kind == "delta" else ref.speed * value
 
-    def _speed_change(self, dyn: etree._Element, target: float, e: Entity) -> dict[str, Any]:
+    def _speed_change(
+        self, dyn: etree._Element, target: float, e: Entity, relative: bool = False
+    ) -> dict[str, Any]:
         shape = self.r.string(dyn, "dynamicsShape")
         if shape == "step":
             return {"speed": target}
@@ -614,6 +675,8 @@ class _Import:
             )
         dim, value = self.r.string(dyn, "dynamicsDimension"), self.r.number(dyn, "value")
         if shape == "linear" and dim == "rate":
+            if relative:
+                return {"accel": value, "speed": target}  # |accel| towards the target
             if target == 0.0:
                 return {"accel": -value}  # the bench's "brake to standstill"
             # the bench uses |accel| towards the target; the sign is written as a TOML file would
