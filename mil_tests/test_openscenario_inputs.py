@@ -706,3 +706,14 @@ def test_distance_keeping_and_relative_speed_actions_map_and_round_trip(tmp_path
     for i, (xml, reason) in enumerate(refusals):
         with pytest.raises(UserError, match=re.escape(reason)):
             load_scenario(write_base(tmp_path, BASE.replace(BRAKE_ACTION, xml), f"x{i}.xosc"))
+
+
+@pytest.mark.req("OSC-008")
+def test_delays_of_the_act_start_and_the_stop_trigger(tmp_path: Path) -> None:
+    text = BASE.replace(
+        '<Condition name="act-start" delay="0"', '<Condition name="act-start" delay="2"'
+    ).replace('<Condition name="end" delay="0"', '<Condition name="end" delay="1.5"')
+    s = load_scenario(write_base(tmp_path, text))
+    assert s.duration == 6.5  # 5 s, then 1.5 s of delay
+    # the event (time > 1 s) waits for its act, which starts 2 s after t >= 0
+    assert s.actor("lead").events[0].when == Trigger(time=2.0)

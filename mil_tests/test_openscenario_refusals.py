@@ -321,6 +321,20 @@ CASES = [
         "maximumExecutionCount must be 1",
     ),
     (
+        "priority-skip",
+        'name="brake" priority="override"',
+        'name="brake" priority="skip"',
+        "Event",
+        "priority skip is not supported",
+    ),
+    (
+        "act-edge",
+        '<Condition name="act-start" delay="0" conditionEdge="none">',
+        '<Condition name="act-start" delay="0" conditionEdge="falling">',
+        "Condition",
+        "an act starts on a condition edge none or rising",
+    ),
+    (
         "group-child",
         '<Maneuver name="maneuver">',
         '<Bogus/><Maneuver name="maneuver">',

@@ -524,7 +524,10 @@ class _Import:
                 f"rule {rule!r}: an act starts once the time is reached "
                 "(greaterThan, greaterOrEqual)",
             )
-        return self.r.number(stc, "value"), _ABOVE[rule]
+        if conds[0].get("conditionEdge") not in ("none", "rising", None):
+            raise refuse(conds[0], "an act starts on a condition edge none or rising")
+        delay = self.r.number(conds[0], "delay", 0.0)  # the act starts that much later
+        return self.r.number(stc, "value") + delay, _ABOVE[rule]
 
     def _group(self, group: etree._Element, start: tuple[float, bool]) -> None:
         if self.r.number(group, "maximumExecutionCount", 1) != 1:
@@ -548,6 +551,12 @@ class _Import:
         try:
             if self.r.number(event, "maximumExecutionCount", 1) != 1:
                 raise refuse(event, "maximumExecutionCount must be 1")
+            if self.r.string(event, "priority", "overwrite") == "skip":
+                raise refuse(
+                    event,
+                    "priority skip is not supported (an event starts whenever "
+                    "its trigger holds; a later one takes over the motion it changes)",
+                )
             for name in names:
                 if name == self.ego_name:
                     raise refuse(
@@ -847,9 +856,12 @@ class _Import:
         if when is None:
             return None
         t0, strict = start
-        if "time" in when:
-            if t0 > when["time"] or (t0 == when["time"] and strict):
-                when = {**when, "time": t0, "strict": strict or when.get("strict", False)}
+        if "time" in when:  # the event's time condition counts once its act has started
+            if t0 > when["time"]:
+                when = {k: v for k, v in when.items() if k != "strict"} | {"time": t0}
+                when |= {"strict": True} if strict else {}
+            elif t0 == when["time"] and strict:
+                when = {**when, "strict": True}
         elif t0 > 0.0:
             raise refuse(
                 trig,
@@ -1071,7 +1083,7 @@ class _Import:
             time = [c.find("ByValueCondition/SimulationTimeCondition") for c in conds]
             if len(conds) == 1 and time[0] is not None:
                 self._rule(time[0], _ABOVE)
-                value = self.r.number(time[0], "value")
+                value = self.r.number(time[0], "value") + self.r.number(conds[0], "delay", 0.0)
                 duration = value if duration is None else min(duration, value)
             elif not all(
                 c.find("ByEntityCondition/EntityCondition/CollisionCondition") is not None
