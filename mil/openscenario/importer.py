@@ -463,9 +463,7 @@ class _Import:
         elif act.tag == "LateralAction":
             change = self._lateral(act, e)
             if change.get("lateral_shape") == "linear" and "lateral_duration" in change:
-                y0 = self._centre(e)[1] if e.pose is not None else None
-                if y0 is None:
-                    raise refuse(act, f"{e.name}: its TeleportAction must come first")
+                y0 = self._centre(e)[1]  # placed: _lateral refuses an unplaced actor
                 rate = (change["y"] - y0) / change["lateral_duration"]
                 self.init_lateral[e.name] = {
                     "lateral_speed": rate,
