@@ -264,3 +264,17 @@ def test_export_refuses_an_inexact_keep_point_and_an_inexact_offset(tmp_path: Pa
     writer = _Writer(load_scenario(path), None)
     with pytest.raises(UserError, match=r"lateral: no exact OpenSCENARIO lane offset for y = 1.0"):
         writer._lane_offset(1.0, lambda o, c: False)
+
+
+@pytest.mark.req("OSC-007")
+def test_a_building_that_moves_is_refused(tmp_path: Path) -> None:
+    text = BASE.replace(
+        '<Vehicle name="car" vehicleCategory="car">',
+        '<MiscObject name="house" mass="1" miscObjectCategory="building">',
+    ).replace(
+        "</Vehicle>\n</ScenarioObject>\n</Entities>",
+        "</MiscObject>\n</ScenarioObject>\n</Entities>",
+    )
+    _refused(
+        write_base(tmp_path, text), "ScenarioObject", "lead is a building (scenery): it cannot"
+    )

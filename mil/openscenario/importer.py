@@ -200,6 +200,8 @@ class _Import:
                 raise refuse(e.el, f"entity {e.name} has no TeleportAction in the Init")
             x, y = self._centre(e)
             if e.kind == "scenery":
+                if e.speed or e.name in self.events or e.name in self.init_lateral:
+                    raise refuse(e.el, f"{e.name} is a building (scenery): it cannot move")
                 scenery.append(
                     {
                         "name": e.name,
