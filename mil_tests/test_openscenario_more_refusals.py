@@ -278,3 +278,13 @@ def test_a_building_that_moves_is_refused(tmp_path: Path) -> None:
     _refused(
         write_base(tmp_path, text), "ScenarioObject", "lead is a building (scenery): it cannot"
     )
+
+
+@pytest.mark.req("OSC-007")
+def test_variables_are_refused(tmp_path: Path) -> None:
+    text = BASE.replace(
+        "<CatalogLocations/>",
+        '<VariableDeclarations><VariableDeclaration name="n" variableType="integer" value="0"/>'
+        "</VariableDeclarations><CatalogLocations/>",
+    )
+    _refused(write_base(tmp_path, text), "VariableDeclarations", "variables are not supported yet")

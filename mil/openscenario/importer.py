@@ -152,6 +152,9 @@ class _Import:
             if el is not None:
                 hint = f"; run it with `{what} {path}`" if what else "; reference its entries"
                 raise refuse(el, f"a {tag} file, not a scenario{hint}")
+        variables = self.root.find("VariableDeclarations")
+        if variables is not None and children(variables):
+            raise refuse(variables, "variables are not supported yet (declare parameters)")
         self.params = declare(self.root, values, path)
         self.r = Reader(self.params)
         self.catalogs = Catalogs(self.root, path.parent, self.r)
