@@ -43,7 +43,10 @@ def _run(args: argparse.Namespace) -> int:
     from mil.results import make_out_dir
     from mil.runner import make_controller, run_scenario
 
-    scenario = load_scenario(args.scenario, parse_set(args.set))
+    overrides = parse_set(args.set)
+    if args.ego:
+        overrides["osc.ego"] = args.ego
+    scenario = load_scenario(args.scenario, overrides)
     out = make_out_dir(Path(args.out) if args.out else Path("results") / scenario.name)
     controller = make_controller(args.profile)
     fmu = ensure_fmu()
@@ -112,7 +115,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("run", help="run one scenario (a built-in name or a TOML file)")
+    p = subparsers.add_parser("run", help="run one scenario (a built-in name, TOML or .xosc)")
     p.add_argument(
         "scenario", metavar="SCENARIO", help="built-in name (see `mil scenarios`) or file"
     )
@@ -123,7 +126,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="append",
         default=[],
         metavar="K=V",
-        help="override a scenario value by dotted path, e.g. ego.speed=20 (repeatable)",
+        help="override a scenario value by dotted path, e.g. ego.speed=20, or an OpenSCENARIO "
+        "parameter as param.NAME=V (repeatable)",
+    )
+    p.add_argument(
+        "--ego", metavar="NAME", help="OpenSCENARIO: the ego entity (default Ego, ego or hero)"
     )
     p.add_argument(
         "--profile", default="paper", metavar="NAME", help="controller profile (default paper)"

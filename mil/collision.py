@@ -140,7 +140,7 @@ class CollisionMonitor:
             reach = (math.hypot(e0.vx - st.vx, e0.vy - st.vy) + abs(st.accel) * h + 5.0) * h
             if d0 > reach + self._ego_r * abs(e1.yaw - e0.yaw) + NEAR:
                 continue
-            if ego_still and st.speed == 0.0 and st.lateral_speed == 0.0 and st.accel == 0.0:
+            if ego_still and _at_rest(st):
                 continue  # every sample of the interval is the one at e0
             for k in range(1, n + 1):
                 u = k / n
@@ -158,6 +158,18 @@ class CollisionMonitor:
             speed = math.hypot(e.vx - st.vx, e.vy - st.vy)
             self.contact = Contact(t=e.t, actor=self.actors[i].name, impact_speed=speed)
         return self.contact
+
+
+def _at_rest(st: ActorState) -> bool:
+    """The actor stays where it is over any interval from this state."""
+    return (
+        st.speed == 0.0
+        and st.lateral_speed == 0.0
+        and st.accel == 0.0
+        and st.speed_profile is None
+        and st.lateral_profile is None
+        and st.following is None
+    )
 
 
 def _box_gap(a: Sequence[Point], b: Sequence[Point]) -> float:

@@ -41,7 +41,7 @@ from mil.collision import CollisionMonitor, Contact, EgoSample
 from mil.ego_measurement import ego_state
 from mil.errors import UserError
 from mil.scenario import Scenario
-from models.actors import Actor
+from models.actors import Actor, EgoView
 from models.driver import Driver
 from models.sensor import Detection, EgoPose, Sensor
 
@@ -381,19 +381,19 @@ class Loop:
         t = k * h
         c, s = math.cos(ego.yaw), math.sin(ego.yaw)
         x_front = ego.x + geometry.cg_to_front * c
+        pose = EgoPose(x_front, ego.y + geometry.cg_to_front * s, ego.yaw)
         gaps = [a.near_face_x() - x_front for a in self.actors]
+        view = EgoView(pose.x, pose.y, ego.yaw, math.hypot(ego.vx, ego.vy))
         for a, gap in zip(self.actors, gaps, strict=True):
-            a.update(t, gap)
+            a.update(t, gap, view)
         action = self.driver.step(
             t, gaps[self._i_primary] if self._i_primary is not None else math.inf
         )
         done = k >= self._n_steps or (config.stop_on_collision and self.monitor.contact is not None)
         if not done and k % self._ratio == 0:
-            if self.sensor is not None:
-                pose = EgoPose(x_front, ego.y + geometry.cg_to_front * s, ego.yaw)
-                detections = self.sensor.measure(t, pose, self.actors)
-            else:
-                detections = []
+            detections = (
+                self.sensor.measure(t, pose, self.actors) if self.sensor is not None else []
+            )
             self._detected = {d.id for d in detections}
             self._n_objects = len(detections)
             inp = ControllerInput(

@@ -190,10 +190,10 @@ class Brancher:
 
 
 def settled(loop: Loop) -> bool:
-    """No actor can come closer to the ego: every one is without pending events and either all
+    """No actor can come closer to the ego: every one moves freely (`Actor.is_free`) and either all
     are at rest with the ego at rest, or each is behind the ego's rear, not faster along the road
     and not accelerating."""
-    if any(a.has_pending_events for a in loop.actors):
+    if not all(a.is_free for a in loop.actors):
         return False
     ego, g = loop.ego, loop.geometry
     speed = math.hypot(ego.vx, ego.vy)
