@@ -19,7 +19,10 @@ def _whatif(args: argparse.Namespace) -> int:
     from mil.runner import make_controller, start_plant
     from mil.whatif.session import parse_branches, whatif
 
-    scenario = load_scenario(args.scenario, parse_set(args.set))
+    overrides = parse_set(args.set)
+    if args.ego:
+        overrides["osc.ego"] = args.ego
+    scenario = load_scenario(args.scenario, overrides)
     branches = parse_branches(args.branches)
     controller = make_controller(args.profile)
     out = out_dir(Path(args.out) if args.out else Path("results") / "whatif" / scenario.name)
@@ -76,7 +79,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="DIR", help="output folder (default results/whatif/<name>)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument(
-        "--set", action="append", default=[], metavar="K=V", help="override a scenario value"
+        "--set",
+        action="append",
+        default=[],
+        metavar="K=V",
+        help="override a scenario value (param.NAME=V: an OpenSCENARIO parameter)",
     )
     p.add_argument("--profile", default="paper", metavar="NAME", help="controller profile")
+    p.add_argument(
+        "--ego", metavar="NAME", help="OpenSCENARIO: the ego entity (default Ego, ego or hero)"
+    )
     p.set_defaults(func=_whatif)

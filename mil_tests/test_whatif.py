@@ -290,3 +290,22 @@ def test_whatif_refuses_bad_instants(tmp_path, capsys, args, message) -> None:
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1
     assert err[0].startswith(f"mil: error: {message}"), err
+
+
+@pytest.mark.req("WIF-006")
+def test_whatif_takes_an_openscenario_file_like_its_toml(tmp_path, capsys) -> None:
+    """The same fork and branches from stationary-low and from its OpenSCENARIO export."""
+    import json
+
+    assert (
+        main(["scenario", "export", "stationary-low", "--to", "xosc", "--out", str(tmp_path)]) == 0
+    )
+    capsys.readouterr()
+    (xosc,) = tmp_path.glob("*.xosc")
+    results = []
+    for source in ("stationary-low", str(xosc)):
+        args = ["whatif", source, "--branches", "brake,none", "--json"]
+        assert main([*args, "--out", str(tmp_path / "w")]) == 0
+        results.append(json.loads(capsys.readouterr().out))
+    assert results[0] == results[1]
+    assert results[0]["branches"][0]["collision"] is False  # braking from the trigger stops
