@@ -109,7 +109,8 @@ def _run(args: argparse.Namespace) -> int:
     what = "" if part is None else f" (the part --where/--limit chose of {len(campaign.cases())})"
     print(
         f"campaign {campaign.campaign_id}: {summary['runs']} runs{what}, {summary['pass']} pass, "
-        f"{summary['fail']} fail, {summary['error']} error; results in {store.path}"
+        f"{summary['fail']} fail, {summary['error']} error, "
+        f"{summary['worse_than_braking']} worse than braking; results in {store.path}"
     )
     if summary["error"]:
         print(

@@ -250,18 +250,20 @@ def test_cut_in_is_reported_worse_than_braking(tmp_path: Path, capsys) -> None:
     cut_in = REPO / "mil_tests" / "scenarios" / "cut-in-25-18.toml"
     spec = tmp_path / "cut-in.toml"
     spec.write_text(
-        f'name = "cut-in"\n[[sweep]]\nname = "cut-in"\nscenario = "{cut_in}"\n'
-        'grid = { "ego.speed" = { values = [25.0] } }\n',
+        f'name = "cut-in"\nkpis = ["collision", "impact_speed"]\n[[sweep]]\nname = "cut-in"\n'
+        f'scenario = "{cut_in}"\ngrid = {{ "ego.speed" = {{ values = [25.0] }} }}\n',
         encoding="utf-8",
     )
     db, report = tmp_path / "c.sqlite", tmp_path / "r.html"
     assert main(["campaign", "run", str(spec), "--db", str(db), "--workers", "1"]) == 0
+    assert "0 error, 1 worse than braking;" in capsys.readouterr().out
     assert main(["campaign", "report", str(db), "--out", str(report)]) == 0
     from mil.campaign.store import Store
 
     (row,) = Store(db).rows()
     assert row.kpis["collision"] and row.kpis["impact_speed"] > 5.0  # the controller still hits
     assert row.kpis["ref_brake"]["collision"] is False  # full braking from its trigger does not
+    assert set(row.kpis) == {"collision", "impact_speed", "ref_brake"}  # kept beside `kpis`
     html = report.read_text(encoding="utf-8")
     assert "<th>worse than braking</th><td>1</td>" in html
     assert "<td>cut-in</td><td>1</td><td>1</td><td class='worse'>1</td>" in html

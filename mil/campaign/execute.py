@@ -20,6 +20,8 @@ from mil.campaign.outcome import Outcome
 from mil.campaign.progress import Progress
 from mil.campaign.spec import RECORDED_APART, Campaign
 from mil.campaign.store import RunRow, Store
+from mil.kpis import FORK_KPI_NAMES
+from mil.whatif.reference import worse_than_braking
 
 
 class Executor(Protocol):
@@ -57,7 +59,9 @@ def judge(campaign: Campaign, case: Case, outcome: Outcome) -> tuple[dict | None
     if campaign.kpis is None:
         wanted = [k for k in outcome.kpis if k not in RECORDED_APART]
     else:
-        wanted = list(dict.fromkeys([*campaign.kpis, *(c.kpi for c in criteria)]))
+        # the fork-based reference is always kept: the report judges every run against it
+        forks = [k for k in FORK_KPI_NAMES if k in outcome.kpis]
+        wanted = list(dict.fromkeys([*campaign.kpis, *(c.kpi for c in criteria), *forks]))
     missing = [k for k in wanted if k not in outcome.kpis]
     kpis = {k: outcome.kpis[k] for k in wanted if k in outcome.kpis}
     if missing:
@@ -176,4 +180,5 @@ def run_campaign(
 
 def summary(rows: list[RunRow]) -> dict[str, Any]:
     counts = {v: sum(r.verdict == v for r in rows) for v in ("pass", "fail", "error")}
-    return {"runs": len(rows), **counts}
+    worse = sum(worse_than_braking(r.kpis or {}) for r in rows)
+    return {"runs": len(rows), **counts, "worse_than_braking": worse}
