@@ -16,14 +16,16 @@ import pytest
 from controller.safety_distance import G
 from mil.cli import main
 from mil.collision import corners
+from mil.errors import UserError
 from mil.kpis import compute_kpis
 from mil.loop import Loop
 from mil.runner import make_controller
 from mil.scenario import builtin_names, load_scenario
-from mil.whatif.branches import STEER_BRANCHES
+from mil.whatif.branches import STEER_BRANCHES, Brancher
 from mil.whatif.criticality import criticality, undisturbed
 from mil.whatif.laws import HoldLaw
-from mil.whatif.timeline import Replay
+from mil.whatif.reference import ref_brake, worse_than_braking
+from mil.whatif.timeline import Replay, run_recorded
 from mil_tests.whatif_helpers import recorded_run, start_plant, world_channels
 from models.actors import Trigger
 from models.driver import DriverAction, DriverSpec
@@ -311,3 +313,92 @@ def test_whatif_takes_an_openscenario_file_like_its_toml(tmp_path, capsys) -> No
         results.append(json.loads(capsys.readouterr().out))
     assert results[0] == results[1]
     assert results[0]["branches"][0]["collision"] is False  # braking from the trigger stops
+
+
+class _LateMildBraker:
+    """A controller fake: brakes at 2 m/s^2 from t = 1 s on and never steers."""
+
+    def step(self, inp):
+        from controller.types import ActuatorCommand, Diagnostics, Mode
+
+        braking = inp.ego.t >= 1.0 - 1e-9
+        mode = Mode.BRAKE if braking else Mode.NORMAL
+        return ActuatorCommand(0.0, 2.0 if braking else 0.0, 0.0), Diagnostics(mode, "fake")
+
+
+@pytest.mark.req("WIF-005")
+def test_ref_brake_forks_at_the_first_tracking_of_a_revealed_object(fmu_path, tmp_path):
+    """No hindsight: the object hit was hidden until 35 m, after the trigger at 1 s."""
+    f = tmp_path / "revealed.toml"
+    f.write_text(
+        'name = "revealed"\nduration = 6.0\n[ego]\nspeed = 20.0\n[[actor]]\nname = "far"\n'
+        'type = "object"\nlength = 1.0\nwidth = 1.0\nx = 300.0\ny = 0.0\n[[actor]]\n'
+        'name = "hidden"\ntype = "car"\nlength = 4.5\nwidth = 1.9\nx = 62.25\ny = 0.0\n'
+        "visible = { gap = 35.0 }\n",
+        encoding="utf-8",
+    )
+    scenario = load_scenario(f)
+    plant, geometry = start_plant(fmu_path, scenario)
+    loop = Loop(scenario, plant, PlantInputs, _LateMildBraker(), geometry)
+    rec, timeline = run_recorded(loop)
+    kpis = compute_kpis(scenario, rec, 0.0)
+    assert kpis["trigger"]["t"] == pytest.approx(1.0) and kpis["contact"]["actor"] == "hidden"
+    ref = ref_brake(kpis, rec, timeline, Brancher(plant, PlantInputs, plant.vehicle))
+    seen = float(rec.data["t"][np.flatnonzero(rec.data["hidden.detected"] > 0.5)[0]])
+    assert seen > 1.0 and rec.data["hidden.gap"][round(seen / 0.01)] <= 35.0
+    assert ref["basis"] == "first tracked hidden" and ref["at"] == pytest.approx(seen)
+    assert ref["collision"] is False  # full braking from the first sight of it still stops
+    assert worse_than_braking({**kpis, "ref_brake": ref})
+
+
+@pytest.mark.req("WIF-005")
+def test_campaign_runs_carry_ttb_when_asked(tmp_path: Path) -> None:
+    spec = tmp_path / "c.toml"
+    spec.write_text(
+        'name = "ttb"\nwhatif = ["ttb"]\n[[sweep]]\nscenario = "stationary-low"\n'
+        'grid = { "ego.speed" = { values = [25.0] } }\n',
+        encoding="utf-8",
+    )
+    db = tmp_path / "c.sqlite"
+    assert main(["campaign", "run", str(spec), "--db", str(db), "--workers", "1"]) == 0
+    from mil.campaign.store import Store
+
+    (row,) = Store(db).rows()
+    k = row.kpis
+    assert k["ttb"] is not None and "tts" not in k
+    assert k["ttb_margin"] == pytest.approx(k["ttb"] - k["trigger"]["t"])
+    assert k["ttb"] >= k["trigger"]["t"]  # stationary-low brakes early, far from the limit
+    bad = tmp_path / "bad.toml"
+    bad.write_text(spec.read_text().replace('["ttb"]', '["ttc"]'), encoding="utf-8")
+    with pytest.raises(UserError, match=r"bad.toml: whatif: unknown measure\(s\) \['ttc'\]"):
+        from mil.campaign.spec import load_campaign
+
+        load_campaign(str(bad))
+
+
+@pytest.mark.req("WIF-006")
+def test_whatif_at_detect_and_its_files(fmu_path, tmp_path, capsys) -> None:
+    """--at detect forks where the lead first enters the object list; the folder has the plot,
+    one time series per branch and the JSON."""
+    out = tmp_path / "w"
+    args = ["whatif", "front-car-brake-low", "--at", "detect", "--branches", "brake,none"]
+    assert main([*args, "--out", str(out), "--json"]) == 0
+    import json
+
+    result = json.loads(capsys.readouterr().out)
+    assert result["basis"] == "detect" and [b["name"] for b in result["branches"]] == [
+        "brake",
+        "none",
+    ]
+    lead_seen = load_scenario("front-car-brake-low").actor("lead").visible is None
+    assert lead_seen and result["at"] == 0.0  # visible and in range from the first cycle
+    assert {p.name for p in out.iterdir()} == {
+        "whatif_topview.png",
+        "whatif_topview.svg",
+        "branch_brake.csv",
+        "branch_none.csv",
+        "whatif.json",
+        "run.json",
+    }
+    none = next(b for b in result["branches"] if b["name"] == "none")
+    assert none["collision"] and none["impact_speed"] > 5.0  # the lead brakes to a stop ahead
