@@ -194,3 +194,24 @@ def test_a_mirrored_sign_convention_gives_the_same_run(renamed_fmu, builtin_plan
     for channel, values in reference.timeseries.items():
         got = result.timeseries[channel]
         assert np.allclose(got, values, rtol=0.0, atol=1e-9, equal_nan=True), channel
+
+
+@pytest.mark.req("BYO-008")
+@pytest.mark.parametrize("name", ["stationary-high", "front-car-brake-high"])
+def test_an_fmi3_plant_fmu_in_the_loop(builtin_plant, tmp_path, name):
+    """Our FMI 3.0 build (its own wrapper, loaded through fmpy's FMU3Slave) named as the
+    scenario's plant with an identity map gives the built-in FMI 2.0 plant's run."""
+    from models.fmu_build import ensure_fmu
+
+    fmu3 = ensure_fmu(fmi=3)
+    table = "\n".join(
+        ["[plant]", f'fmu = "{fmu3}"', "[plant.map]"]
+        + [f'{n} = "{n}"' for n, _ in original_names()]
+    )
+    reference = run_scenario(load_scenario(name), plant=builtin_plant, plots=False)
+    scenario = load_scenario(scenario_file(tmp_path, name, table + "\n"))
+    result = run_scenario(scenario, plant=builtin_plant, plots=False)
+    assert type(plant_spec(scenario)).__name__ == "PlantSpec" and result.notes == ()
+    assert without_wall_time(result) == without_wall_time(reference)
+    for channel, values in reference.timeseries.items():
+        assert np.array_equal(result.timeseries[channel], values, equal_nan=True), channel
