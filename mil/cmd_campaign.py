@@ -124,6 +124,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
+    from mil import provenance
     from mil.campaign.report import write_report
     from mil.campaign.store import Store
 
@@ -131,11 +132,14 @@ def _report(args: argparse.Namespace) -> int:
     store = Store.existing(args.db)
     out_file(out, "--out")
     write_report(store, out, args.x, args.y)
+    campaign = store.campaign()
+    provenance.write_beside(out, provenance.record(args.argv, profile=campaign.profile))
     print(out)
     return 0
 
 
 def _export(args: argparse.Namespace) -> int:
+    from mil import provenance
     from mil.campaign.store import Store, export_csv, export_parquet
 
     if not args.csv and not args.parquet:
@@ -144,10 +148,13 @@ def _export(args: argparse.Namespace) -> int:
     csv = out_file(args.csv, "--csv") if args.csv else None
     parquet = out_file(args.parquet, "--parquet") if args.parquet else None
     rows = store.rows()
+    record = provenance.record(args.argv, profile=store.campaign().profile)
     if csv is not None:
         export_csv(rows, csv)
+        provenance.write_beside(csv, record)
     if parquet is not None:
         export_parquet(rows, parquet)
+        provenance.write_beside(parquet, record)
     return 0
 
 

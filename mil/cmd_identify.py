@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 from controller.vehicle import DEFAULT_VEHICLE_FILE, load_vehicle
+from mil import provenance
 from mil.errors import UserError
 from mil.fmu_notice import ensure_fmu
 from mil.identify import identify, plant_factory, to_toml
@@ -35,9 +36,11 @@ def _command(args: argparse.Namespace) -> int:
     )
     parameters = _overrides(args.set or [])
     out_file(out, "--out")
-    result = identify(plant_factory(ensure_fmu(), args.vehicle, parameters))
+    fmu = ensure_fmu()
+    result = identify(plant_factory(fmu, args.vehicle, parameters))
     try:
         out.write_text(to_toml(result, args.vehicle, parameters))
+        provenance.write_beside(out, provenance.record(args.argv, fmu=fmu))
     except OSError as exc:
         raise UserError(f"--out {out}: cannot write ({exc.strerror})") from None
     try:

@@ -139,3 +139,9 @@ def write(path: Path, rec: Mapping[str, Any]) -> Path:
     """Save a provenance record as JSON at `path`."""
     path.write_text(json.dumps(rec, indent=2, sort_keys=True) + "\n", encoding="utf-8")
     return path
+
+
+def write_beside(path: Path, rec: Mapping[str, Any]) -> Path:
+    """Save the record of the command that wrote the single file `path` beside it, as
+    `PATH.provenance.json` (a report, an export, an identified vehicle file)."""
+    return write(path.with_name(path.name + ".provenance.json"), rec)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 from dataclasses import fields, replace
@@ -147,6 +148,8 @@ def test_mil_identify_writes_a_loadable_file(tmp_path, fmu_path) -> None:
     assert "parameter overrides: tire_lat_stiffness_scale = 0.8" in text
     assert set(tomllib.loads(text)) == {f.name for f in fields(VehicleConfig)}  # flat, complete
     assert load_vehicle(out).cf < 0.85 * load_vehicle().cf
+    record = json.loads((tmp_path / "sedan.toml.provenance.json").read_text())
+    assert record["command"][:2] == ["mil", "identify"] and record["fmu"]["guid"]
 
 
 @pytest.mark.req("CA-CTL-012")
