@@ -13,7 +13,7 @@ import math
 import re
 import tomllib
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +22,7 @@ import tomli_w
 from mil.errors import UserError
 from models.actors import (
     ACTOR_TYPES,
+    RULES,
     SHAPES,
     TRIGGER_KINDS,
     ActorEvent,
@@ -49,8 +50,12 @@ _TRIGGER_OPTIONS = (
     "strict",
     "delay",
     "rising",
+    "falling",
     "above",
     "started",
+    "actor",
+    "rule",
+    "value",
 )
 _SPEED_KINDS = ("ego_speed", "relative_speed", "own_speed")
 
@@ -86,6 +91,7 @@ class Scenario:
     driver: DriverSpec | None = None
     scenery: tuple[Scenery, ...] = ()
     primary: str | None = None  # the actor `final_gap` and the driver's gap refer to
+    variables: tuple[tuple[str, float], ...] = ()  # storyboard variables and their start values
     source: str = field(default="", compare=False)
 
     def actor(self, name: str) -> ActorSpec:
@@ -230,6 +236,7 @@ class _Checker:
 
     def __init__(self, where: str) -> None:
         self.where = where
+        self.variables: dict[str, float] = {}
 
     def fail(self, key: str, reason: str) -> UserError:
         return UserError(f"{self.where}: {key}: {reason}" if key else f"{self.where}: {reason}")
@@ -369,18 +376,28 @@ class _Checker:
         opts: dict[str, Any] = {
             "strict": self.boolean(tbl, "strict", key, False),
             "rising": self.boolean(tbl, "rising", key, False),
+            "falling": self.boolean(tbl, "falling", key, False),
             "delay": self.number(tbl, "delay", key, 0.0, lo=0.0),
             "above": self.boolean(tbl, "above", key, False),
         }
-        if opts["above"] and given[0] in ("time", "after"):
+        if opts["above"] and given[0] in ("time", "after", "standstill", "variable"):
             raise self.fail(f"{key}.above", f"does not apply to {given[0]} triggers")
+        if given[0] != "variable":
+            for k in ("rule", "value"):
+                if k in tbl:
+                    raise self.fail(f"{key}.{k}", "applies to variable triggers only")
+        if given[0] == "variable":
+            return self._variable(tbl, key, opts)
         if given[0] == "after":
             after = tbl["after"]
             if isinstance(after, bool) or not isinstance(after, int) or after < 0:
                 raise self.fail(f"{key}.after", "expected the index of another event of this actor")
-            return Trigger(after=after, started=self.boolean(tbl, "started", key, False), **opts)
-        if "started" in tbl:
-            raise self.fail(f"{key}.started", "applies to after triggers only")
+            actor = self.string(tbl, "actor", key, None)
+            started = self.boolean(tbl, "started", key, False)
+            return Trigger(after=after, started=started, actor=actor, **opts)
+        for k in ("started", "actor"):
+            if k in tbl:
+                raise self.fail(f"{key}.{k}", "applies to after triggers only")
         if given[0] != "distance":
             for k in ("point", "ego_offset", "along"):
                 if k in tbl:
@@ -401,9 +418,32 @@ class _Checker:
             value = self.number(tbl, given[0], key, lo=-70.0, hi=70.0)
         elif given[0] in _SPEED_KINDS:
             value = self.number(tbl, given[0], key, lo=0.0, hi=70.0)
+        elif given[0] == "own_accel":
+            value = self.number(tbl, given[0], key, lo=-15.0, hi=15.0)
+        elif given[0] in ("standstill", "travelled"):
+            value = self.number(tbl, given[0], key, lo=0.0)
         else:
             value = self.number(tbl, given[0], key, lo=0.0, lo_open=True)
         return Trigger(**{given[0]: value}, **opts)
+
+    def _variable(self, tbl: dict[str, Any], key: str, opts: dict[str, Any]) -> Trigger:
+        name = self.string(tbl, "variable", key)
+        if name not in self.variables:
+            known = ", ".join(self.variables) or "none"
+            raise self.fail(f"{key}.variable", f"no variable {name!r} (declared: {known})")
+        rule = self.string(tbl, "rule", key, "equalTo")
+        if rule not in RULES:
+            raise self.fail(f"{key}.rule", f"must be one of {', '.join(RULES)}, got {rule!r}")
+        if opts.pop("strict"):
+            raise self.fail(f"{key}.strict", "does not apply to variable triggers (give rule)")
+        opts.pop("above")
+        return Trigger(
+            variable=name,
+            var_rule=rule,
+            var_value=self.number(tbl, "value", key),
+            var_initial=self.variables[name],
+            **opts,
+        )
 
 
 def _kind(v: Any) -> str:
@@ -434,6 +474,7 @@ def scenario_from_dict(raw: Mapping[str, Any], where: str) -> Scenario:
             "sensor",
             "driver",
             "scenery",
+            "variables",
         ],
     )
     c.integer(top, "format", "", FORMAT, FORMAT, FORMAT)
@@ -445,7 +486,14 @@ def scenario_from_dict(raw: Mapping[str, Any], where: str) -> Scenario:
     if "ego" not in top:
         raise c.fail("ego", "missing (required table [ego] with at least speed)")
     ego = _ego(c, top["ego"], road)
-    actors = _actors(c, top, duration)
+    variables = top.get("variables", {})
+    if not isinstance(variables, dict):
+        raise c.fail("variables", f"expected a table of numbers, got {_kind(variables)}")
+    for var in variables:
+        if not _NAME.match(var):
+            raise c.fail(f"variables.{var}", "must be a letter then letters, digits, - or _")
+        c.variables[var] = c.number(variables, var, "variables")
+    actors = _watch(c, _actors(c, top, duration))
     primary = c.string(top, "primary", "", None)
     if primary is not None and primary not in {a.name for a in actors}:
         raise c.fail("primary", f"no actor named {primary!r}")
@@ -460,6 +508,7 @@ def scenario_from_dict(raw: Mapping[str, Any], where: str) -> Scenario:
         driver=_driver(c, top["driver"]) if "driver" in top else None,
         scenery=_scenery(c, top),
         primary=primary,
+        variables=tuple(c.variables.items()),
         source=where,
     )
 
@@ -537,6 +586,8 @@ def _actors(c: _Checker, top: dict[str, Any], duration: float) -> tuple[ActorSpe
             events.append(_event(c, e, f"{path}.event.{j}", duration, start_gap))
         for j, e in enumerate(events):
             for leaf in e.when.leaves():
+                if leaf.actor is not None:
+                    continue  # another actor's event: checked once every actor is read
                 if leaf.after is not None and (leaf.after >= len(events) or leaf.after == j):
                     raise c.fail(
                         f"{path}.event.{j}.when.after",
@@ -567,6 +618,7 @@ _LATERAL = ["lateral_shape", "lateral_duration", "lateral_distance", "lateral_ac
 
 def _event(c: _Checker, value: Any, path: str, duration: float, start_gap: float) -> ActorEvent:
     actions = ["accel", "speed", "heading", "lateral_speed", "y", "sync", "path", "keep"]
+    actions.append("variable")
     extra = ["path_times", "relative_to", "factor"]
     tbl = c.table(value, path, ["when", *actions, *_SHAPED, *_LATERAL, *extra])
     if "when" not in tbl:
@@ -604,7 +656,65 @@ def _event(c: _Checker, value: Any, path: str, duration: float, start_gap: float
         keep=_keep(c, tbl["keep"], f"{path}.keep") if "keep" in tbl else None,
         relative_to=relative,
         factor=factor,
+        **(_variable_action(c, tbl["variable"], f"{path}.variable") if "variable" in tbl else {}),
     )
+
+
+def _variable_action(c: _Checker, value: Any, path: str) -> dict[str, Any]:
+    """`variable = { name = "X", set = V }` (or `add`, `multiply`): a storyboard variable."""
+    tbl = c.table(value, path, ["name", "set", "add", "multiply"])
+    name = c.string(tbl, "name", path)
+    if name not in c.variables:
+        known = ", ".join(c.variables) or "none"
+        raise c.fail(f"{path}.name", f"no variable {name!r} (declared: {known})")
+    key = _one_of(c, tbl, ["set", "add", "multiply"], path, "change")
+    attr = {"set": "set_to", "add": "add", "multiply": "multiply"}[key]
+    return {"variable": name, attr: c.number(tbl, key, path)}
+
+
+def _watch(c: _Checker, actors: tuple[ActorSpec, ...]) -> tuple[ActorSpec, ...]:
+    """Each actor with the actors its triggers read (another's event, or a variable it changes)
+    as `watched`; an actor cannot watch itself through others."""
+    setters: dict[str, set[str]] = {}
+    for a in actors:
+        for e in a.events:
+            if e.variable is not None:
+                setters.setdefault(e.variable, set()).add(a.name)
+    by_name = {a.name: a for a in actors}
+    deps: dict[str, list[str]] = {}
+    for a in actors:
+        need: set[str] = set()
+        for j, e in enumerate(a.events):
+            for leaf in e.when.leaves():
+                if leaf.actor is not None:
+                    other = by_name.get(leaf.actor)
+                    key = f"actor.{a.name}.event.{j}.when.actor"
+                    if other is None or other is a:
+                        raise c.fail(key, f"{leaf.actor!r} is not another actor")
+                    if leaf.after >= len(other.events):  # type: ignore[operator]
+                        raise c.fail(
+                            key.replace(".actor", ".after"),
+                            f"{leaf.after} is not an event of {other.name} "
+                            f"(0..{len(other.events) - 1})",
+                        )
+                    need.add(other.name)
+                if leaf.variable is not None:
+                    need |= setters.get(leaf.variable, set())
+        deps[a.name] = sorted(need - {a.name}, key=[x.name for x in actors].index)
+    built: dict[str, ActorSpec] = {}
+
+    def build(name: str, chain: tuple[str, ...]) -> ActorSpec:
+        if name in chain:
+            raise c.fail(
+                f"actor.{name}",
+                f"its triggers read themselves through {' -> '.join((*chain, name))}",
+            )
+        if name not in built:
+            watched = tuple(build(d, (*chain, name)) for d in deps[name])
+            built[name] = replace(by_name[name], watched=watched)
+        return built[name]
+
+    return tuple(build(a.name, ()) for a in actors)
 
 
 def _keep(c: _Checker, value: Any, path: str) -> Keep:
@@ -753,8 +863,12 @@ def _trigger_dict(t: Trigger) -> dict[str, Any]:
             out["point"] = list(t.point)
         out |= {"ego_offset": t.ego_offset, "along": t.along}
     out |= {
-        k: getattr(t, k) for k in ("strict", "rising", "delay", "above", "started") if getattr(t, k)
+        k: getattr(t, k)
+        for k in ("strict", "rising", "falling", "delay", "above", "started", "actor")
+        if getattr(t, k)
     }
+    if t.variable is not None:
+        out |= {"rule": t.var_rule, "value": t.var_value}
     return out
 
 
@@ -778,6 +892,13 @@ def _event_dict(e: ActorEvent) -> dict[str, Any]:
                 "continuous": k.continuous,
             }
         )
+    if e.variable is not None:
+        change = next(
+            (k, v)
+            for k, v in (("set", e.set_to), ("add", e.add), ("multiply", e.multiply))
+            if v is not None
+        )
+        d["variable"] = {"name": e.variable, change[0]: change[1]}
     if e.path is not None:
         d["path"] = [list(p) for p in e.path.points]
         if e.path.times is not None:
@@ -819,6 +940,8 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
     if s.primary is not None:
         doc["primary"] = s.primary
     doc["road"] = road
+    if s.variables:
+        doc["variables"] = dict(s.variables)
     doc["ego"] = {"speed": s.ego.speed, "vehicle": s.ego.vehicle, "y": s.ego.y}
     doc["sensor"] = {
         "range": s.sensor.range,

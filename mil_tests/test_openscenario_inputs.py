@@ -648,9 +648,11 @@ def test_storyboard_element_state_conditions(tmp_path: Path) -> None:
     )
     assert s.actor("lead").events[1].when == Trigger(after=0, started=True)
     refusals = [
-        (with_second(kind="act"), "storyboardElementType 'act': only events and actions"),
+        (with_second(kind="story"), "storyboardElementType 'story': only acts, events and"),
+        (with_second(kind="act", ref="act"), "an act's end is not supported"),
+        (with_second(kind="act", ref="nope", state="startTransition"), "no act 'nope'"),
         (with_second(state="standbyState"), "state 'standbyState' is not supported"),
-        (with_second(ref="nothing"), "no event or action 'nothing' of lead that can start"),
+        (with_second(ref="nothing"), "no event or action 'nothing' of a road user that can start"),
     ]
     for i, (text, reason) in enumerate(refusals):
         path = write_base(tmp_path, text, f"r{i}.xosc")

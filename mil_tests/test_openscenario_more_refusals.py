@@ -281,10 +281,15 @@ def test_a_building_that_moves_is_refused(tmp_path: Path) -> None:
 
 
 @pytest.mark.req("OSC-007")
-def test_variables_are_refused(tmp_path: Path) -> None:
+def test_string_variables_are_refused(tmp_path: Path) -> None:
     text = BASE.replace(
         "<CatalogLocations/>",
-        '<VariableDeclarations><VariableDeclaration name="n" variableType="integer" value="0"/>'
+        '<VariableDeclarations><VariableDeclaration name="n" variableType="string" value="a"/>'
         "</VariableDeclarations><CatalogLocations/>",
     )
-    _refused(write_base(tmp_path, text), "VariableDeclarations", "variables are not supported yet")
+    _refused(
+        write_base(tmp_path, text),
+        "VariableDeclaration",
+        "variableType 'string' is not supported (double, integer, unsignedInt, unsignedShort, "
+        "boolean)",
+    )

@@ -476,9 +476,9 @@ CASES = [
     (
         "edge",
         'name="when" delay="0" conditionEdge="none"',
-        'name="when" delay="0" conditionEdge="falling"',
+        'name="when" delay="0" conditionEdge="sometimes"',
         "Condition",
-        "conditionEdge 'falling' is not supported",
+        "conditionEdge 'sometimes' is not supported (none, rising, falling, risingOrFalling)",
     ),
     (
         "state-condition",
@@ -486,13 +486,33 @@ CASES = [
         '<TimeOfDayCondition dateTime="2026-01-01T12:00:00" rule="greaterThan"/>',
         "TimeOfDayCondition",
         "not supported (supported value conditions: SimulationTimeCondition, ParameterCondition, "
-        "StoryboardElementStateCondition)",
+        "StoryboardElementStateCondition, VariableCondition)",
     ),
     (
         "speed-condition",
+        *_cond('<EndOfRoadCondition duration="1"/>'),
+        "EndOfRoadCondition",
+        "not supported (supported entity conditions: RelativeDistanceCondition",
+    ),
+    (
+        "ego-standstill",
         *_cond('<StandStillCondition duration="1"/>'),
         "StandStillCondition",
-        "not supported (supported entity conditions: RelativeDistanceCondition",
+        "the triggering entity must be the actor the event moves (lead) alone, got Ego",
+    ),
+    (
+        "collision-start",
+        *_cond('<CollisionCondition><EntityRef entityRef="lead"/></CollisionCondition>'),
+        "CollisionCondition",
+        "a collision cannot start an event: a run ends at the first contact",
+    ),
+    (
+        "acceleration-direction",
+        *_cond(
+            '<AccelerationCondition value="1" rule="greaterThan" direction="lateral"/>', "lead"
+        ),
+        "AccelerationCondition",
+        "an acceleration in a direction is not supported",
     ),
     (
         "time-rule",

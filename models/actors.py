@@ -35,7 +35,12 @@ TRIGGER_KINDS = (
     "relative_speed",
     "own_speed",
     "after",
+    "standstill",
+    "travelled",
+    "own_accel",
+    "variable",
 )
+RULES = ("lessThan", "lessOrEqual", "equalTo", "notEqualTo", "greaterOrEqual", "greaterThan")
 
 
 @dataclass(frozen=True)
@@ -66,7 +71,12 @@ class Trigger:
     most the value (m/s). Exactly one kind is set. `above` turns "at most" into "at least";
     `strict` makes the comparison strict (> time, < value); `delay` holds the firing that long
     after the condition first holds; `rising` needs the condition to have been false at an
-    earlier evaluation.
+    earlier evaluation, `falling` to have been true (both: either edge), and the edge latches.
+    The actor's own kinds: it has stood still (speed 0) for `standstill` s, it has travelled at
+    least `travelled` m along its heading since t = 0, its acceleration along the heading is at
+    most (`above`: at least) `own_accel`. `after` with `actor` reads an event of that (watched)
+    actor. `variable` compares a storyboard variable (`var_initial` at t = 0, changed by the
+    variable events of this actor and its watched ones) with `var_value` by `var_rule`.
     """
 
     time: float | None = None
@@ -79,6 +89,14 @@ class Trigger:
     own_speed: float | None = None
     after: int | None = None  # another event of this actor: once it has ended (or `started`)
     started: bool = False
+    actor: str | None = None  # with `after`: the event is this watched actor's
+    standstill: float | None = None
+    travelled: float | None = None
+    own_accel: float | None = None
+    variable: str | None = None
+    var_rule: str = "equalTo"
+    var_value: float = 0.0
+    var_initial: float = 0.0
     above: bool = False
     point: tuple[float, float] | None = None
     ego_offset: float = 0.0
@@ -86,6 +104,7 @@ class Trigger:
     strict: bool = False
     delay: float = 0.0
     rising: bool = False
+    falling: bool = False
     # a composite trigger (no kind of its own): fires once all of any one group hold
     any_of: tuple[tuple[Trigger, ...], ...] = ()
 
@@ -97,8 +116,12 @@ class Trigger:
     @property
     def plain(self) -> bool:
         """A time or gap trigger with no option: the bench's original kinds."""
-        options = self.strict or self.delay or self.rising or self.any_of or self.above
-        own = self.own_speed is not None or self.after is not None
+        options = self.strict or self.delay or self.rising or self.falling or self.any_of
+        own = any(
+            getattr(self, k) is not None
+            for k in ("own_speed", "after", "standstill", "travelled", "own_accel", "variable")
+        )
+        options = options or self.above
         return not (self.reads_ego or options or own)
 
     def leaves(self) -> tuple[Trigger, ...]:
@@ -120,6 +143,10 @@ class Trigger:
         """The condition itself (before `delay` and `rising`) at this communication point."""
         if self.own_speed is not None:
             return self._below(state.speed, self.own_speed)
+        if self.travelled is not None:
+            return self._below(state.travelled, self.travelled)
+        if self.own_accel is not None:
+            return self._below(state.accel, self.own_accel)
         if not self.reads_ego:
             return self.fired(t, gap)
         if ego is None:
@@ -238,6 +265,11 @@ class ActorEvent:
     sync: Sync | None = None
     path: Polyline | None = None  # follow a polyline (its heading) from here
     keep: Keep | None = None  # hold a distance ahead of the ego
+    # a storyboard variable: set to `set_to`, or `add` to it, or `multiply` it (no motion)
+    variable: str | None = None
+    set_to: float | None = None
+    add: float | None = None
+    multiply: float | None = None
     relative_to: str | None = None  # "ego" or "self": `speed` is a change (or a factor) of its
     factor: bool = False  # speed, taken when the event fires
 
@@ -257,6 +289,20 @@ class ActorSpec:
     lateral_speed: float = 0.0
     visible: Trigger | None = None  # hidden from the sensor until this fires (occlusion)
     events: tuple[ActorEvent, ...] = ()
+    # actors whose events (or variable changes) this one's triggers read: run alongside it
+    watched: tuple[ActorSpec, ...] = ()
+
+
+def var_rule_holds(rule: str, have: float, want: float) -> bool:
+    """OpenSCENARIO's rules, `have` compared with `want`."""
+    return {
+        "lessThan": have < want,
+        "lessOrEqual": have <= want,
+        "equalTo": have == want,
+        "notEqualTo": have != want,
+        "greaterOrEqual": have >= want,
+        "greaterThan": have > want,
+    }[rule]
 
 
 @dataclass(frozen=True)
@@ -348,6 +394,7 @@ def propagate(state: ActorState, h: float) -> ActorState:
         speed=v_end,
         accel=0.0 if reached else state.accel,
         target_speed=None if reached else state.target_speed,
+        travelled=state.travelled + s,
     )
 
 
@@ -568,7 +615,7 @@ def half_extent_x(length: float, width: float, heading: float) -> float:
 class Actor:
     """One road user during a run: its state, its pending events and whether it is revealed."""
 
-    def __init__(self, spec: ActorSpec) -> None:
+    def __init__(self, spec: ActorSpec, track: bool = False) -> None:
         self.spec = spec
         self.state = ActorState(
             t=0.0,
@@ -582,11 +629,16 @@ class Actor:
         self.revealed = spec.visible is None
         self.fired: list[tuple[float, int]] = []  # (time, event index)
         self._since: dict[Any, float] = {}  # event (or leaf) key: when its condition first held
-        self._was_false: set[Any] = set()  # keys whose rising-edge condition was false once
+        self._last: dict[Any, bool] = {}  # edge-triggered keys: their condition last time
+        self._edged: set[Any] = set()  # edge-triggered keys whose edge has come
         self._sync: Sync | None = None
         self._keep: Keep | None = None
         # storyboard states, kept only when a trigger refers to another event
-        self._track = any(leaf.after is not None for e in spec.events for leaf in e.when.leaves())
+        own = any(leaf.after is not None for e in spec.events for leaf in e.when.leaves())
+        self._track = track or own
+        # the watched actors, run here exactly as the loop runs them (states of their events)
+        self._ghosts = {w.name: Actor(w, track=True) for w in spec.watched}
+        self._still_since: float | None = None
         self._started: set[int] = set()
         self._ended: set[int] = set()
         self._claims: dict[int, set[str]] = {}
@@ -600,6 +652,16 @@ class Actor:
     def update(self, t: float, gap: float, ego: EgoView | None = None) -> None:
         """Fire the events (in file order) and the reveal whose triggers hold at `t` and `gap`
         (and `ego`, for the triggers that read it), then steer a synchronisation under way."""
+        if self._ghosts:
+            if ego is None:
+                raise ValueError("this actor watches others: give the ego's state")
+            for ghost in self._ghosts.values():
+                ghost.update(t, ghost.near_face_x() - ego.x_front, ego)
+        still = self.state.speed == 0.0 and self.state.lateral_speed == 0.0
+        if not still:
+            self._still_since = None
+        elif self._still_since is None:
+            self._still_since = t
         if self._track:
             self._settle()
         for i in list(self._pending):
@@ -684,13 +746,24 @@ class Actor:
             ]
             return any(all(group) for group in held)
         if when.after is not None:
-            holds = when.after in (self._started if when.started else self._ended)
+            owner = self if when.actor is None else self._ghosts[when.actor]
+            holds = when.after in (owner._started if when.started else owner._ended)
+        elif when.standstill is not None:
+            since = self._still_since
+            holds = since is not None and t - since >= when.standstill - 1e-9
+        elif when.variable is not None:
+            value = self.variable(when.variable, when.var_initial)
+            holds = var_rule_holds(when.var_rule, value, when.var_value)
         else:
             holds = when.holds(t, gap, ego, self.state)
-        if when.rising and i not in self._was_false:
-            if not holds:
-                self._was_false.add(i)
-            return False
+        if (when.rising or when.falling) and i not in self._edged:
+            before, self._last[i] = self._last.get(i), holds
+            rose = before is False and holds
+            fell = before is True and not holds
+            if not ((when.rising and rose) or (when.falling and fell)):
+                return False
+            self._edged.add(i)
+            holds = True  # the edge has come: it latches
         if holds and i not in self._since:
             self._since[i] = t
         return i in self._since and t >= self._since[i] + when.delay - 1e-9
@@ -711,5 +784,26 @@ class Actor:
             return
         self.state = replace(st, speed=speed, accel=0.0, target_speed=None, speed_profile=None)
 
+    def variable(self, name: str, initial: float) -> float:
+        """A storyboard variable now: `initial` changed by the variable events fired so far by
+        this actor and its watched ones, in the order (time, actor name, event index)."""
+        fired = [
+            (t, a.spec.name, i, a.spec.events[i])
+            for a in (self, *self._ghosts.values())
+            for t, i in a.fired
+            if a.spec.events[i].variable == name
+        ]
+        value = initial
+        for _, _, _, e in sorted(fired, key=lambda f: f[:3]):
+            if e.set_to is not None:
+                value = e.set_to
+            elif e.add is not None:
+                value += e.add
+            else:
+                value *= e.multiply  # type: ignore[operator]
+        return value
+
     def advance(self, h: float) -> None:
         self.state = propagate(self.state, h)
+        for ghost in self._ghosts.values():
+            ghost.advance(h)

@@ -48,6 +48,7 @@ _CONDITIONS = (
     "SimulationTimeCondition",
     "ParameterCondition",
     "StoryboardElementStateCondition",
+    "VariableCondition",
     "RelativeDistanceCondition",
     "DistanceCondition",
     "TimeHeadwayCondition",
@@ -55,7 +56,20 @@ _CONDITIONS = (
     "ReachPositionCondition",
     "SpeedCondition",
     "RelativeSpeedCondition",
+    "StandStillCondition",
+    "TraveledDistanceCondition",
+    "AccelerationCondition",
+    "CollisionCondition",
 )
+_VALUE_CONDITIONS = 4  # the first four are by value
+_OWN = {  # conditions on the actor the event moves: the bench trigger kind
+    "StandStillCondition": "standstill",
+    "TraveledDistanceCondition": "travelled",
+    "AccelerationCondition": "own_accel",
+}
+_EDGES = {"none": {}, "rising": {"rising": True}, "falling": {"falling": True}}
+_EDGES["risingOrFalling"] = {"rising": True, "falling": True}
+_VARIABLE_TYPES = ("double", "integer", "unsignedInt", "unsignedShort", "boolean")
 # rule: (above, strict) of the bench trigger
 _COMPARE = {
     "lessThan": (False, True),
@@ -74,6 +88,7 @@ class _StateRef:
     name: str
     el: etree._Element
     started: bool
+    kind: str = "event"  # event, action (or act: mapped to a time when read)
 
 
 @dataclass
@@ -152,11 +167,9 @@ class _Import:
             if el is not None:
                 hint = f"; run it with `{what} {path}`" if what else "; reference its entries"
                 raise refuse(el, f"a {tag} file, not a scenario{hint}")
-        variables = self.root.find("VariableDeclarations")
-        if variables is not None and children(variables):
-            raise refuse(variables, "variables are not supported yet (declare parameters)")
         self.params = declare(self.root, values, path)
         self.r = Reader(self.params)
+        self.variables = self._variables()
         self.catalogs = Catalogs(self.root, path.parent, self.r)
         self.road = self._road()
         self.entities: dict[str, Entity] = {}
@@ -165,6 +178,23 @@ class _Import:
         self.friction: float | None = None
         self.ego_name = ego
         self.named: dict[tuple[str, str | None], list[dict[str, Any]]] = {}
+        self.acts: dict[str, tuple[float, bool]] = {}  # act name: its start (time, strict)
+        self.travelled: list[tuple[str, etree._Element]] = []  # TraveledDistanceConditions
+
+    def _variables(self) -> dict[str, float]:
+        """The VariableDeclarations: numeric (and boolean, as 1 or 0) start values."""
+        out: dict[str, float] = {}
+        for d in self.root.findall("VariableDeclarations/VariableDeclaration"):
+            name, kind = self.r.string(d, "name"), self.r.string(d, "variableType")
+            if kind not in _VARIABLE_TYPES:
+                raise refuse(
+                    d, f"variableType {kind!r} is not supported ({', '.join(_VARIABLE_TYPES)})"
+                )
+            try:
+                out[name] = float(convert(kind, self.r.raw(d, "value")))
+            except ValueError as exc:
+                raise refuse(d, f"variable {name}: {exc}") from None
+        return out
 
     # ---- top level
     def document(self) -> dict[str, Any]:
@@ -179,6 +209,8 @@ class _Import:
             if tag.tag not in ("Init", "Story", "StopTrigger"):
                 raise refuse(tag, "not supported in a Storyboard")
         duration = self.duration = self._duration(board.find("StopTrigger"), board)
+        for act in board.findall("Story/Act"):
+            self.acts[self.r.string(act, "name")] = self._act_start(act.find("StartTrigger"))
         for story in board.findall("Story"):
             self._story(story)
         header = self.root.find("FileHeader")
@@ -195,6 +227,23 @@ class _Import:
         }
         if self.friction is not None:
             doc["road"]["friction"] = self.friction
+        if self.variables:
+            doc["variables"] = dict(self.variables)
+        finals: dict[str, list[dict[str, Any]]] = {}
+        for e in self.entities.values():
+            lateral = self.init_lateral.get(e.name, {})
+            finals[e.name] = list(self.events.get(e.name, []))
+            if "end" in lateral:
+                finals[e.name].insert(0, lateral["end"])
+        for name, el in self.travelled:
+            if name in self.init_lateral or any("y" in ev for ev in finals[name]):
+                raise refuse(
+                    el,
+                    f"{name} also moves sideways: the bench counts the distance "
+                    "travelled along the heading only",
+                )
+        for name, events in finals.items():
+            self._resolve(name, events, finals)
         actors, scenery = [], []
         for e in self.entities.values():
             if e is ego:
@@ -228,10 +277,7 @@ class _Import:
             }
             lateral = self.init_lateral.get(e.name, {})
             a.update({k: v for k, v in lateral.items() if k != "end"})
-            events = list(self.events.get(e.name, []))
-            if "end" in lateral:
-                events.insert(0, lateral["end"])
-            self._resolve(e.name, events)
+            events = finals[e.name]
             if events:
                 a["event"] = events
             _apply_properties(a, e)
@@ -507,7 +553,7 @@ class _Import:
             act_stop = act.find("StopTrigger")
             if act_stop is not None and act_stop.find("ConditionGroup") is not None:
                 raise refuse(act_stop, "an Act's StopTrigger is not supported")
-            start = self._act_start(act.find("StartTrigger"))
+            start = self.acts[self.r.string(act, "name")]
             for group in children(act):
                 if group.tag == "ManeuverGroup":
                     self._group(group, start)
@@ -527,7 +573,7 @@ class _Import:
                 f"rule {rule!r}: an act starts once the time is reached "
                 "(greaterThan, greaterOrEqual)",
             )
-        if conds[0].get("conditionEdge") not in ("none", "rising", None):
+        if self.r.string(conds[0], "conditionEdge", "none") not in ("none", "rising"):
             raise refuse(conds[0], "an act starts on a condition edge none or rising")
         delay = self.r.number(conds[0], "delay", 0.0)  # the act starts that much later
         return self.r.number(stc, "value") + delay, _ABOVE[rule]
@@ -560,7 +606,13 @@ class _Import:
                     "priority skip is not supported (an event starts whenever "
                     "its trigger holds; a later one takes over the motion it changes)",
                 )
-            for name in names:
+            actions = [
+                (a, only_child(a, ["PrivateAction", "GlobalAction"], "action"))
+                for a in event.findall("Action")
+            ]
+            private = [(a, b) for a, b in actions if b.tag == "PrivateAction"]
+            movers = names if private else []
+            for name in movers:
                 if name == self.ego_name:
                     raise refuse(
                         event, f"an action on the ego {name}: the bench's controller drives it"
@@ -568,19 +620,70 @@ class _Import:
                 if name not in self.entities:
                     raise refuse(event, f"no entity {name!r}")
                 when = self._trigger(child(event, "StartTrigger"), self.entities[name], start)
-                for action in event.findall("Action"):
-                    body = only_child(action, ["PrivateAction", "GlobalAction"], "action")
-                    if body.tag == "GlobalAction":
-                        self._global(body, init=False)
-                    change = self._private(body, self.entities[name])
-                    # an event timed past the StopTrigger can never fire: it is left out
-                    if when is not None and _may_fire(when, self.duration):
-                        bench = {"when": when, **change}
-                        self.events.setdefault(name, []).append(bench)
-                        self.named.setdefault((name, event.get("name")), []).append(bench)
-                        self.named[(name, action.get("name"))] = [bench]
+                for action, body in private:
+                    self._add(name, event, action, when, self._private(body, self.entities[name]))
+            changes = [(a, self._global_event(b)) for a, b in actions if b.tag == "GlobalAction"]
+            if changes:
+                host = self._host(names, event)
+                when = self._trigger(child(event, "StartTrigger"), self.entities[host], start)
+                for action, change in changes:
+                    self._add(host, event, action, when, change)
         finally:
             self.r = saved
+
+    def _add(
+        self,
+        name: str,
+        event: etree._Element,
+        action: etree._Element,
+        when: dict[str, Any] | None,
+        change: dict[str, Any],
+    ) -> None:
+        """One bench event of `name`; an event timed past the StopTrigger can never fire: it
+        is left out."""
+        if when is None or not _may_fire(when, self.duration):
+            return
+        bench = {"when": when, **change}
+        self.events.setdefault(name, []).append(bench)
+        self.named.setdefault((name, event.get("name")), []).append(bench)
+        self.named[(name, action.get("name"))] = [bench]
+
+    def _host(self, names: list[str], event: etree._Element) -> str:
+        """The actor whose bench events carry a global action: the maneuver group's first
+        actor other than the ego, else the first such entity of the file."""
+        movable = [
+            n for n, e in self.entities.items() if n != self.ego_name and e.kind != "scenery"
+        ]
+        host = next((n for n in names if n in movable), movable[0] if movable else None)
+        if host is None:
+            raise refuse(event, "a global action needs a road user other than the ego to run on")
+        return host
+
+    def _global_event(self, body: etree._Element) -> dict[str, Any]:
+        """A global action of an event: a VariableAction (an environment change is refused)."""
+        act = only_child(body, ["VariableAction", "EnvironmentAction"], "global action")
+        if act.tag == "EnvironmentAction":
+            self._global(body, init=False)
+        name = self.r.string(act, "variableRef")
+        if name not in self.variables:
+            known = ", ".join(self.variables) or "none"
+            raise refuse(act, f"no variable {name!r} (declared: {known})")
+        how = only_child(act, ["SetAction", "ModifyAction"], "variable action")
+        if how.tag == "SetAction":
+            return {"variable": {"name": name, "set": self._variable_value(how, name)}}
+        rule = only_child(child(how, "Rule"), ["AddValue", "MultiplyByValue"], "modify rule")  # type: ignore[arg-type]
+        key = "add" if rule.tag == "AddValue" else "multiply"
+        return {"variable": {"name": name, key: self.r.number(rule, "value")}}
+
+    def _variable_value(self, el: etree._Element, name: str) -> float:
+        """A variable's value attribute (true/false for a boolean one) as a number."""
+        text = self.r.raw(el, "value")
+        if str(text) in ("true", "false") or isinstance(text, bool):
+            return 1.0 if str(text).lower() == "true" else 0.0
+        try:
+            return float(text)
+        except ValueError:
+            raise refuse(el, f"value {text!r} of variable {name} is not a number") from None
 
     def _private(self, pa: etree._Element, e: Entity) -> dict[str, Any]:
         act = only_child(pa, _PRIVATE[:4], "private action")
@@ -875,25 +978,42 @@ class _Import:
     def _condition(self, cond: etree._Element, e: Entity) -> dict[str, Any] | None:
         r = self.r
         edge = r.string(cond, "conditionEdge")
-        if edge not in ("none", "rising"):
-            raise refuse(cond, f"conditionEdge {edge!r} is not supported (none, rising)")
-        opts: dict[str, Any] = {}
-        if edge == "rising":
-            opts["rising"] = True
+        if edge not in _EDGES:
+            raise refuse(cond, f"conditionEdge {edge!r} is not supported ({', '.join(_EDGES)})")
+        opts: dict[str, Any] = dict(_EDGES[edge])
         delay = r.number(cond, "delay", 0.0)
         if delay:
             opts["delay"] = delay
         by = only_child(cond, ["ByValueCondition", "ByEntityCondition"], "condition")
         if by.tag == "ByValueCondition":
-            c = only_child(by, _CONDITIONS[:3], "value condition")
+            c = only_child(by, _CONDITIONS[:_VALUE_CONDITIONS], "value condition")
             if c.tag == "ParameterCondition":
                 return {"time": 0.0, **opts} if self._parameter_holds(c) else None
             if c.tag == "StoryboardElementStateCondition":
-                return {"after": self._state_ref(c), **opts}
+                return self._state_condition(c, opts)
+            if c.tag == "VariableCondition":
+                name = r.string(c, "variableRef")
+                if name not in self.variables:
+                    known = ", ".join(self.variables) or "none"
+                    raise refuse(c, f"no variable {name!r} (declared: {known})")
+                value = self._variable_value(c, name)
+                return {"variable": name, "rule": r.string(c, "rule"), "value": value, **opts}
             rule = self._rule(c, _ABOVE)
             return {"time": r.number(c, "value"), **({"strict": True} if rule else {}), **opts}
         refs = [r.string(x, "entityRef") for x in by.findall("TriggeringEntities/EntityRef")]
-        c = only_child(child(by, "EntityCondition"), _CONDITIONS[3:], "entity condition")  # type: ignore
+        c = only_child(
+            child(by, "EntityCondition"),  # type: ignore[arg-type]
+            _CONDITIONS[_VALUE_CONDITIONS:],
+            "entity condition",
+        )
+        if c.tag == "CollisionCondition":
+            raise refuse(
+                c,
+                "a collision cannot start an event: a run ends at the first contact "
+                "(it belongs in the StopTrigger)",
+            )
+        if c.tag in _OWN:
+            return self._own(c, refs, e, opts)
         if c.tag == "ReachPositionCondition":
             opts["strict"] = True  # within the tolerance
         else:
@@ -958,13 +1078,51 @@ class _Import:
         key = "headway" if c.tag == "TimeHeadwayCondition" else "ttc"
         return {key: value, **opts}
 
-    def _state_ref(self, c: etree._Element) -> _StateRef:
-        kind = self.r.string(c, "storyboardElementType")
-        if kind not in ("event", "action"):
+    def _own(
+        self, c: etree._Element, refs: list[str], e: Entity, opts: dict[str, Any]
+    ) -> dict[str, Any]:
+        """A StandStill, TraveledDistance or Acceleration condition of the actor itself."""
+        if refs != [e.name]:
             raise refuse(
                 c,
-                f"storyboardElementType {kind!r}: only events and actions of the "
-                "same actor are supported",
+                f"the triggering entity must be the actor the event moves ({e.name}) alone, "
+                f"got {', '.join(refs) or 'none'} (the bench does not read this of the ego)",
+            )
+        kind = _OWN[c.tag]
+        if c.tag == "StandStillCondition":
+            return {kind: self.r.number(c, "duration"), **opts}
+        if c.tag == "TraveledDistanceCondition":
+            self.travelled.append((e.name, c))
+            return {kind: self.r.number(c, "value"), **opts}  # "at least": the default above
+        above, strict = _COMPARE[self._rule(c, _COMPARE, key=True)]
+        if c.get("direction") is not None:
+            raise refuse(c, "an acceleration in a direction is not supported (along the path)")
+        flags = {k: True for k, v in (("above", above), ("strict", strict)) if v}
+        return {kind: self.r.number(c, "value"), **opts, **flags}
+
+    def _state_condition(self, c: etree._Element, opts: dict[str, Any]) -> dict[str, Any]:
+        """An event's or action's state (resolved once every event is mapped), or an act's
+        start: the time it starts at."""
+        ref = self._state_ref(c)
+        if ref.kind != "act":
+            return {"after": ref, **opts}
+        if not ref.started:
+            raise refuse(
+                c,
+                "an act's end is not supported (its start: startTransition, runningState)",
+            )
+        start = self.acts.get(ref.name)
+        if start is None:
+            raise refuse(c, f"no act {ref.name!r}")
+        t0, strict = start
+        return {"time": t0, **({"strict": True} if strict else {}), **opts}
+
+    def _state_ref(self, c: etree._Element) -> _StateRef:
+        kind = self.r.string(c, "storyboardElementType")
+        if kind not in ("event", "action", "act"):
+            raise refuse(
+                c,
+                f"storyboardElementType {kind!r}: only acts, events and actions are supported",
             )
         state = self.r.string(c, "state")
         states = {
@@ -975,26 +1133,37 @@ class _Import:
         }
         if state not in states:
             raise refuse(c, f"state {state!r} is not supported ({', '.join(states)})")
-        return _StateRef(self.r.string(c, "storyboardElementRef"), c, states[state])
+        return _StateRef(self.r.string(c, "storyboardElementRef"), c, states[state], kind)
 
-    def _resolve(self, actor: str, events: list[dict[str, Any]]) -> None:
-        """Turn state references into the index of the same actor's bench event."""
+    def _resolve(
+        self, actor: str, events: list[dict[str, Any]], finals: dict[str, list[dict[str, Any]]]
+    ) -> None:
+        """Turn state references into the index of a bench event: of the same actor, or
+        (`actor`) of the one actor that has an event or action of that name."""
         for ev in events:
             groups = ev["when"]["any"] if "any" in ev["when"] else [[ev["when"]]]
             for leaf in (leaf for g in groups for leaf in g):
                 ref = leaf.get("after")
                 if not isinstance(ref, _StateRef):
                     continue
-                targets = self.named.get((actor, ref.name))
+                owner, targets = actor, self.named.get((actor, ref.name))
                 if targets is None:
-                    raise refuse(
-                        ref.el,
-                        f"no event or action {ref.name!r} of {actor} that can "
-                        "start (a state condition refers to the same actor's events)",
-                    )
+                    owners = sorted({a for a, n in self.named if n == ref.name})
+                    if not owners:
+                        raise refuse(
+                            ref.el, f"no event or action {ref.name!r} of a road user that can start"
+                        )
+                    if len(owners) != 1:
+                        raise refuse(
+                            ref.el,
+                            f"{ref.name!r} moves several actors ({', '.join(owners)}): "
+                            "refer to an event of one",
+                        )
+                    owner, targets = owners[0], self.named[(owners[0], ref.name)]
+                    leaf["actor"] = owner
                 if len(targets) != 1:
                     raise refuse(ref.el, f"{ref.name!r} has several actions: refer to one")
-                index = next(k for k, other in enumerate(events) if other is targets[0])
+                index = next(k for k, other in enumerate(finals[owner]) if other is targets[0])
                 leaf["after"] = index
                 if ref.started:
                     leaf["started"] = True
