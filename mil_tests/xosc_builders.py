@@ -102,6 +102,7 @@ def write_scenario(
     road: str,
     params: Any = None,
     catalog: Any = None,
+    variables: Any = None,
 ) -> Path:
     board = xosc.StoryBoard(init, stop_at(duration))
     for s in stories:
@@ -115,6 +116,7 @@ def write_scenario(
         xosc.RoadNetwork(roadfile=road),
         catalog or xosc.Catalog(),
         osc_minor_version=2,
+        variable_declaration=variables,
     )
     scenario.write_xml(str(path))
     return path

@@ -48,6 +48,11 @@ def export_scenario(s: Scenario, out: Path) -> tuple[Path, Path]:
             "OpenSCENARIO 1.2 element; export refused"
         )
     w = _Writer(s, xosc)
+    variables = None
+    if s.variables:
+        variables = xosc.VariableDeclarations()
+        for name, value in s.variables:
+            variables.add_variable(xosc.Variable(name, xosc.ParameterType.double, value))
     scenario = xosc.Scenario(
         s.name,
         "mil-bench",
@@ -57,6 +62,7 @@ def export_scenario(s: Scenario, out: Path) -> tuple[Path, Path]:
         xosc.RoadNetwork(roadfile=road_path.name),
         xosc.Catalog(),
         osc_minor_version=MINOR,
+        variable_declaration=variables,
     )
     scenario.header.description = s.description
     scenario.write_xml(str(xosc_path))
@@ -274,6 +280,19 @@ class _Writer:
     def _actions(self, a: ActorSpec, e: ActorEvent, key: str) -> list[Any]:
         x = self.x
         out: list[Any] = []
+        if e.variable is not None:
+            if any(
+                getattr(e, k) is not None for k in ("accel", "speed", "y", "sync", "path", "keep")
+            ):
+                raise self.refuse(
+                    f"{key}.variable",
+                    "a variable change and a motion in one event: give two events",
+                )
+            if e.set_to is not None:
+                return [x.VariableSetAction(e.variable, e.set_to)]
+            if e.add is not None:
+                return [x.VariableAddAction(e.variable, e.add)]
+            return [x.VariableMultiplyAction(e.variable, e.multiply)]
         if e.heading is not None:
             raise self.refuse(
                 f"{key}.heading", "OpenSCENARIO has no action that turns an actor in place"
@@ -401,7 +420,13 @@ class _Writer:
                     cg.add_condition(self._trigger(a, leaf, f"{key}.any.{g}.{c}"))
                 trig.add_conditiongroup(cg)
             return trig
-        edge = x.ConditionEdge.rising if t.rising else x.ConditionEdge.none
+        edges = {
+            (False, False): x.ConditionEdge.none,
+            (True, False): x.ConditionEdge.rising,
+            (False, True): x.ConditionEdge.falling,
+            (True, True): x.ConditionEdge.risingOrFalling,
+        }
+        edge = edges[(t.rising, t.falling)]
         if t.time is not None:
             rule = x.Rule.greaterThan if t.strict else x.Rule.greaterOrEqual
             return x.ValueTrigger(key, t.delay, edge, x.SimulationTimeCondition(t.time, rule))
@@ -411,9 +436,20 @@ class _Writer:
                 if t.started
                 else (x.StoryboardElementState.endTransition)
             )
-            name = f"actor-{a.name}-event-{t.after}"
+            name = f"actor-{t.actor or a.name}-event-{t.after}"
             cond = x.StoryboardElementStateCondition(x.StoryboardElementType.event, name, state)
             return x.ValueTrigger(key, t.delay, edge, cond)
+        if t.variable is not None:
+            cond = x.VariableCondition(t.variable, t.var_value, getattr(x.Rule, t.var_rule))
+            return x.ValueTrigger(key, t.delay, edge, cond)
+        if t.standstill is not None:
+            cond = x.StandStillCondition(t.standstill)
+            return x.EntityTrigger(key, t.delay, edge, cond, a.name)
+        if t.travelled is not None:
+            if not t.above or t.strict:
+                raise self.refuse(f"{key}.travelled", "OpenSCENARIO's is 'at least' (above = true)")
+            cond = x.TraveledDistanceCondition(t.travelled)
+            return x.EntityTrigger(key, t.delay, edge, cond, a.name)
         if t.above:
             rule = x.Rule.greaterThan if t.strict else x.Rule.greaterOrEqual
         else:
@@ -421,6 +457,9 @@ class _Writer:
         long = x.RelativeDistanceType.longitudinal
         if t.own_speed is not None:
             return x.EntityTrigger(key, t.delay, edge, x.SpeedCondition(t.own_speed, rule), a.name)
+        if t.own_accel is not None:
+            cond = x.AccelerationCondition(t.own_accel, rule)
+            return x.EntityTrigger(key, t.delay, edge, cond, a.name)
         if t.ego_speed is not None:
             return x.EntityTrigger(key, t.delay, edge, x.SpeedCondition(t.ego_speed, rule), "Ego")
         if t.relative_speed is not None:

@@ -1093,7 +1093,7 @@ class _Import:
             return {kind: self.r.number(c, "duration"), **opts}
         if c.tag == "TraveledDistanceCondition":
             self.travelled.append((e.name, c))
-            return {kind: self.r.number(c, "value"), **opts}  # "at least": the default above
+            return {kind: self.r.number(c, "value"), "above": True, **opts}  # at least
         above, strict = _COMPARE[self._rule(c, _COMPARE, key=True)]
         if c.get("direction") is not None:
             raise refuse(c, "an acceleration in a direction is not supported (along the path)")

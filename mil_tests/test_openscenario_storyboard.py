@@ -1,0 +1,216 @@
+"""OpenSCENARIO storyboard logic written with scenariogeneration: variables set and changed by
+global actions and read by VariableConditions, the actor's own StandStill, TraveledDistance and
+Acceleration conditions, falling edges, and state conditions on acts and other actors' events.
+The actors' recorded positions are checked against kinematics worked out here by hand."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from scenariogeneration import xosc
+
+from mil.openscenario.exporter import export_scenario
+from mil.runner import run_scenario
+from mil.scenario import load_scenario
+from mil_tests import xosc_builders as b
+from models.actors import Trigger
+
+TOL = 0.05  # m
+H = 0.01  # the loop's communication step: a condition is seen at the next multiple of it
+X_LEAD, X_OTHER = 200.0, 180.0  # world x of the actors' centres; the ego front is at 3.8
+
+
+def _time(t: float, edge: Any = None) -> Any:
+    cond = xosc.SimulationTimeCondition(t, xosc.Rule.greaterThan)
+    return xosc.ValueTrigger(f"t{t:g}", 0, edge or xosc.ConditionEdge.none, cond)
+
+
+def _own(name: str, cond: Any, actor: str, edge: Any = None) -> Any:
+    return xosc.EntityTrigger(name, 0, edge or xosc.ConditionEdge.none, cond, actor)
+
+
+def _scene(tmp_path: Path, lead_events: list, other_events: list, variables: Any = None) -> Path:
+    road = b.write_road(tmp_path / "road.xodr")
+    ents = xosc.Entities()
+    ents.add_scenario_object("Ego", b.ego_vehicle())
+    ents.add_scenario_object("lead", b.car("lead"))
+    ents.add_scenario_object("other", b.car("other"))
+    init = xosc.Init()
+    init.add_init_action("Ego", xosc.TeleportAction(xosc.WorldPosition(0, 0, 0, 0)))
+    init.add_init_action("Ego", b.step_speed(10.0))
+    init.add_init_action("lead", xosc.TeleportAction(xosc.WorldPosition(X_LEAD, 0, 0, 0)))
+    init.add_init_action("lead", b.step_speed(20.0))
+    init.add_init_action("other", xosc.TeleportAction(xosc.WorldPosition(X_OTHER, 3.5, 0, 0)))
+    init.add_init_action("other", b.step_speed(20.0))
+    stories = [b.story("lead", *lead_events), b.story("other", *other_events)]
+    return b.write_scenario(
+        tmp_path / "board.xosc", ents, init, stories, 10.0, road.name, variables=variables
+    )
+
+
+def _round_trip(s: Any, out: Path) -> None:
+    """Exported (and schema-checked) and read back, the scenario is the same."""
+    xosc_path, _ = export_scenario(s, out)
+    assert load_scenario(xosc_path) == s
+
+
+def _at(ts: dict, name: str, t: float) -> float:
+    return float(ts[name][int(np.argmin(np.abs(ts["t"] - t)))])
+
+
+@pytest.mark.req("OSC-018")
+def test_variables_set_and_modified_by_global_actions_start_another_actors_events(
+    tmp_path: Path,
+) -> None:
+    variables = xosc.VariableDeclarations()
+    variables.add_variable(xosc.Variable("phase", xosc.ParameterType.double, 0))
+    # on the lead's maneuver group (global actions): phase = 1 after 1 s, phase += 2 after 2 s
+    arm = b.event("arm", _time(1.0), xosc.VariableSetAction("phase", 1.0))
+    bump = b.event("bump", _time(2.0), xosc.VariableAddAction("phase", 2.0))
+    # the other car slows to 15 m/s when phase rises above 0.5 and stops when it equals 3
+    above = xosc.ValueTrigger(
+        "above",
+        0,
+        xosc.ConditionEdge.rising,
+        xosc.VariableCondition("phase", 0.5, xosc.Rule.greaterThan),
+    )
+    three = xosc.ValueTrigger(
+        "three", 0, xosc.ConditionEdge.none, xosc.VariableCondition("phase", 3, xosc.Rule.equalTo)
+    )
+    slow = b.event("slow", above, b.step_speed(15.0))
+    stop = b.event("stop", three, b.step_speed(0.0))
+    s = load_scenario(_scene(tmp_path, [arm, bump], [slow, stop], variables))
+    assert s.variables == (("phase", 0.0),)
+    _round_trip(s, tmp_path / "out")
+    ts = run_scenario(s, plots=False).timeseries
+    # by hand: "greater than 1 s" first holds at t = 1.01 (phase 1 > 0.5, rising from 0), at
+    # 2.01 phase = 1 + 2 = 3: 20 m/s for 1.01 s, 15 m/s for 1.00 s, then at rest
+    x0 = X_OTHER - (3.8)  # bench x: the ego front at world 3.8
+    expected = x0 + 20.0 * 1.01 + 15.0 * 1.0
+    assert abs(_at(ts, "other.x", 9.0) - expected) < TOL
+    assert abs(_at(ts, "other.x", 1.5) - (x0 + 20.0 * 1.01 + 15.0 * 0.49)) < TOL
+    # the lead carries the global actions and keeps its motion
+    assert abs(_at(ts, "lead.x", 9.0) - (X_LEAD - 3.8 + 20.0 * 9.0)) < TOL
+    # a multiplication as well, and a set after it (phase = (0 + 2) * 3 = 6, then 1)
+    mult = b.event("mult", _time(3.0), xosc.VariableMultiplyAction("phase", 3.0))
+    six = xosc.ValueTrigger(
+        "six",
+        0,
+        xosc.ConditionEdge.none,
+        xosc.VariableCondition("phase", 6, xosc.Rule.greaterOrEqual),
+    )
+    s = load_scenario(
+        _scene(tmp_path, [bump, mult], [b.event("stop", six, b.step_speed(0.0))], variables)
+    )
+    ts = run_scenario(s, plots=False).timeseries
+    assert abs(_at(ts, "other.x", 9.0) - (x0 + 20.0 * 3.01)) < TOL
+
+
+@pytest.mark.req("OSC-019")
+def test_standstill_travelled_distance_acceleration_and_falling_edges(tmp_path: Path) -> None:
+    brake = xosc.AbsoluteSpeedAction(
+        0.0, xosc.TransitionDynamics(xosc.DynamicsShapes.linear, xosc.DynamicsDimension.rate, 3.0)
+    )
+    # the lead brakes at 3 m/s^2 after 1 s; after 1 s at rest it moves on at 5 m/s
+    restart = b.event(
+        "restart", _own("still", xosc.StandStillCondition(1.0), "lead"), b.step_speed(5.0)
+    )
+    # once its speed falls to 10.05 m/s (a falling edge of "above 10.05") while it decelerates
+    # harder than 2 m/s^2, it changes to the left lane over 2 s
+    fell = _own(
+        "fell",
+        xosc.SpeedCondition(10.05, xosc.Rule.greaterThan),
+        "lead",
+        xosc.ConditionEdge.falling,
+    )
+    hard = _own("hard", xosc.AccelerationCondition(-2.0, xosc.Rule.lessThan), "lead")
+    trig = xosc.Trigger()
+    group = xosc.ConditionGroup()
+    group.add_condition(fell)
+    group.add_condition(hard)
+    trig.add_conditiongroup(group)
+    lane = xosc.AbsoluteLaneChangeAction(
+        1, xosc.TransitionDynamics(xosc.DynamicsShapes.linear, xosc.DynamicsDimension.time, 2.0)
+    )
+    change = b.event("change", trig, lane)
+    # the other car stops once it has travelled 100.05 m
+    far = b.event(
+        "far", _own("far", xosc.TraveledDistanceCondition(100.05), "other"), b.step_speed(0.0)
+    )
+    path = _scene(tmp_path, [b.event("brake", _time(1.0), brake), restart, change], [far])
+    s = load_scenario(path)
+    _round_trip(s, tmp_path / "out")
+    ts = run_scenario(s, plots=False).timeseries
+    x0 = X_LEAD - 3.8
+    # by hand: braking from 1.01 s, 20 / 3 = 6.667 s to rest at 7.677 s, seen at rest from 7.68;
+    # 1 s later (8.68) on at 5 m/s: at 10 s, 20 * 1.01 + 20^2 / (2 * 3) + 5 * (10 - 8.68)
+    assert abs(_at(ts, "lead.x", 10.0) - (x0 + 20.2 + 400.0 / 6.0 + 5.0 * 1.32)) < TOL
+    assert abs(_at(ts, "lead.x", 8.5) - (x0 + 20.2 + 400.0 / 6.0)) < TOL  # at rest
+    # the speed falls to 10.05 m/s at 1.01 + 9.95 / 3 = 4.327 s: seen at 4.33; linear to 3.5 m
+    assert abs(_at(ts, "lead.y", 4.33)) < 1e-9
+    assert abs(_at(ts, "lead.y", 5.33) - 1.75) < TOL
+    assert abs(_at(ts, "lead.y", 7.0) - 3.5) < 1e-9
+    # 20 m/s: 100.05 m after 5.0025 s, seen at 5.01 (100.2 m)
+    assert abs(_at(ts, "other.x", 9.0) - (X_OTHER - 3.8 + 20.0 * 5.01)) < TOL
+    assert abs(_at(ts, "other.x", 4.0) - (X_OTHER - 3.8 + 80.0)) < TOL
+    # risingOrFalling: the first change of either kind (the same fall, here)
+    both = _own(
+        "both",
+        xosc.SpeedCondition(10.05, xosc.Rule.greaterThan),
+        "lead",
+        xosc.ConditionEdge.risingOrFalling,
+    )
+    path = _scene(tmp_path, [b.event("brake", _time(1.0), brake), b.event("c", both, lane)], [far])
+    ts = run_scenario(load_scenario(path), plots=False).timeseries
+    assert abs(_at(ts, "lead.y", 5.33) - 1.75) < TOL
+
+
+@pytest.mark.req("OSC-020")
+def test_state_conditions_on_other_actors_events_and_on_acts(tmp_path: Path) -> None:
+    brake = b.event("brake", _time(1.0), b.step_speed(10.0))
+    started = xosc.ValueTrigger(
+        "started",
+        0,
+        xosc.ConditionEdge.none,
+        xosc.StoryboardElementStateCondition(
+            xosc.StoryboardElementType.event, "brake", xosc.StoryboardElementState.startTransition
+        ),
+    )
+    ended = xosc.ValueTrigger(
+        "ended",
+        0,
+        xosc.ConditionEdge.none,
+        xosc.StoryboardElementStateCondition(
+            xosc.StoryboardElementType.event, "slow", xosc.StoryboardElementState.endTransition
+        ),
+    )
+    act = xosc.ValueTrigger(
+        "act",
+        0,
+        xosc.ConditionEdge.none,
+        xosc.StoryboardElementStateCondition(
+            xosc.StoryboardElementType.act, "lead-act", xosc.StoryboardElementState.runningState
+        ),
+    )
+    # the other car slows to 15 m/s when the lead's brake event starts; when that is over (a
+    # step: over at once, seen one step later) it stops; the lead's act start moves it sideways
+    slow = b.event("slow", started, b.step_speed(15.0))
+    halt = b.event("halt", ended, b.step_speed(0.0))
+    s = load_scenario(
+        _scene(tmp_path, [brake], [slow, halt, b.event("act", act, b.step_speed(20.0))])
+    )
+    other = s.actor("other")
+    assert other.events[0].when == Trigger(after=0, started=True, actor="lead")
+    assert other.events[1].when == Trigger(after=0)
+    assert other.events[2].when == Trigger(time=0.0)  # the act starts at t >= 0
+    assert [w.name for w in other.watched] == ["lead"]
+    _round_trip(s, tmp_path / "out")
+    s = load_scenario(_scene(tmp_path, [brake], [slow, halt]))
+    ts = run_scenario(s, plots=False).timeseries
+    # by hand: the lead's event at 1.01, the other's at 1.01 (15 m/s) and its end at 1.02
+    x0 = X_OTHER - 3.8
+    assert abs(_at(ts, "other.x", 9.0) - (x0 + 20.0 * 1.01 + 15.0 * 0.01)) < TOL
+    assert abs(_at(ts, "lead.x", 9.0) - (X_LEAD - 3.8 + 20.0 * 1.01 + 10.0 * 7.99)) < TOL
