@@ -5,6 +5,7 @@ The actors' recorded positions are checked against kinematics worked out here by
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -12,9 +13,11 @@ import numpy as np
 import pytest
 from scenariogeneration import xosc
 
+from mil.errors import UserError
 from mil.openscenario.exporter import export_scenario
+from mil.openscenario.schema import errors
 from mil.runner import run_scenario
-from mil.scenario import load_scenario
+from mil.scenario import load_scenario, scenario_from_dict
 from mil_tests import xosc_builders as b
 from models.actors import Trigger
 
@@ -45,7 +48,7 @@ def _scene(tmp_path: Path, lead_events: list, other_events: list, variables: Any
     init.add_init_action("lead", b.step_speed(20.0))
     init.add_init_action("other", xosc.TeleportAction(xosc.WorldPosition(X_OTHER, 3.5, 0, 0)))
     init.add_init_action("other", b.step_speed(20.0))
-    stories = [b.story("lead", *lead_events), b.story("other", *other_events)]
+    stories = [b.story(n, *ev) for n, ev in (("lead", lead_events), ("other", other_events)) if ev]
     return b.write_scenario(
         tmp_path / "board.xosc", ents, init, stories, 10.0, road.name, variables=variables
     )
@@ -54,6 +57,7 @@ def _scene(tmp_path: Path, lead_events: list, other_events: list, variables: Any
 def _round_trip(s: Any, out: Path) -> None:
     """Exported (and schema-checked) and read back, the scenario is the same."""
     xosc_path, _ = export_scenario(s, out)
+    assert errors(xosc_path) == []
     assert load_scenario(xosc_path) == s
 
 
@@ -214,3 +218,113 @@ def test_state_conditions_on_other_actors_events_and_on_acts(tmp_path: Path) -> 
     x0 = X_OTHER - 3.8
     assert abs(_at(ts, "other.x", 9.0) - (x0 + 20.0 * 1.01 + 15.0 * 0.01)) < TOL
     assert abs(_at(ts, "lead.x", 9.0) - (X_LEAD - 3.8 + 20.0 * 1.01 + 10.0 * 7.99)) < TOL
+
+
+def _refused(path: Path, tag: str, reason: str) -> None:
+    with pytest.raises(UserError) as exc:
+        load_scenario(path)
+    assert re.match(rf"^{re.escape(str(path))}:\d+: <{tag}>: .*{re.escape(reason)}", str(exc.value))
+
+
+@pytest.mark.req("OSC-007")
+def test_storyboard_refusals(tmp_path: Path) -> None:
+    variables = xosc.VariableDeclarations()
+    variables.add_variable(xosc.Variable("phase", xosc.ParameterType.double, 0))
+    unknown = xosc.ValueTrigger(
+        "u", 0, xosc.ConditionEdge.none, xosc.VariableCondition("nope", 1, xosc.Rule.equalTo)
+    )
+    path = _scene(tmp_path, [b.event("e", unknown, b.step_speed(1.0))], [], variables)
+    _refused(path, "VariableCondition", "no variable 'nope' (declared: phase)")
+    path = _scene(tmp_path, [b.event("e", _time(1), xosc.VariableSetAction("x", 1))], [])
+    _refused(path, "VariableAction", "no variable 'x' (declared: none)")
+    text = path.read_text().replace('<SetAction value="1"', '<SetAction value="high"')
+    path.write_text(text.replace("<CatalogLocations", _DECL + "<CatalogLocations"))
+    _refused(path, "SetAction", "value 'high' of variable x is not a number")
+    far = _own("far", xosc.TraveledDistanceCondition(50), "lead")
+    lane = xosc.AbsoluteLaneChangeAction(
+        1, xosc.TransitionDynamics(xosc.DynamicsShapes.linear, xosc.DynamicsDimension.time, 2.0)
+    )
+    path = _scene(
+        tmp_path, [b.event("a", far, b.step_speed(1.0)), b.event("b", _time(1), lane)], []
+    )
+    _refused(path, "TraveledDistanceCondition", "lead also moves sideways")
+    started = xosc.ValueTrigger(
+        "s",
+        0,
+        xosc.ConditionEdge.none,
+        xosc.StoryboardElementStateCondition(
+            xosc.StoryboardElementType.event, "go", xosc.StoryboardElementState.startTransition
+        ),
+    )
+    go = b.event("go", _time(1), b.step_speed(1.0))
+    path = _scene(tmp_path, [go], [go, b.event("w", started, b.step_speed(2.0))])
+    # "go" names an event of both cars: the other car's condition reads its own
+    assert load_scenario(path).actor("other").events[1].when == Trigger(after=0, started=True)
+
+
+_DECL = (
+    '<VariableDeclarations><VariableDeclaration name="x" variableType="double" value="0"/>'
+    "</VariableDeclarations>"
+)
+
+
+@pytest.mark.req("OSC-018")
+def test_scenario_file_checks_variables_and_watched_actors() -> None:
+    base = {
+        "format": 1,
+        "name": "v",
+        "duration": 5.0,
+        "ego": {"speed": 10.0},
+        "variables": {"phase": 0.0},
+    }
+
+    def actor(name: str, *events: dict) -> dict:
+        return {
+            "name": name,
+            "type": "car",
+            "length": 4.5,
+            "width": 1.9,
+            "x": 50.0,
+            "y": 0.0,
+            "event": list(events),
+        }
+
+    ok = actor("a", {"when": {"time": 1.0}, "variable": {"name": "phase", "set": 2.0}})
+    reader = actor(
+        "b", {"when": {"variable": "phase", "rule": "greaterThan", "value": 1.0}, "speed": 0.0}
+    )
+    s = scenario_from_dict({**base, "actor": [ok, reader]}, "v.toml")
+    assert [w.name for w in s.actor("b").watched] == ["a"]
+    cases = [
+        ({"variables": {"phase": "x"}}, [], "variables.phase: expected a number"),
+        (
+            {},
+            [actor("a", {"when": {"time": 1.0}, "variable": {"name": "q", "set": 1.0}})],
+            "actor.a.event.0.variable.name: no variable 'q' (declared: phase)",
+        ),
+        (
+            {},
+            [
+                actor(
+                    "a", {"when": {"variable": "phase", "rule": "near", "value": 1.0}, "speed": 0.0}
+                )
+            ],
+            "actor.a.event.0.when.rule: must be one of",
+        ),
+        (
+            {},
+            [actor("a", {"when": {"after": 0, "actor": "z"}, "speed": 0.0})],
+            "actor.a.event.0.when.actor: 'z' is not another actor",
+        ),
+        (
+            {},
+            [
+                actor("a", {"when": {"after": 0, "actor": "b"}, "speed": 0.0}),
+                actor("b", {"when": {"after": 0, "actor": "a"}, "speed": 0.0}),
+            ],
+            "actor.a: its triggers read themselves through a -> b -> a",
+        ),
+    ]
+    for top, actors, reason in cases:
+        with pytest.raises(UserError, match=re.escape(reason)):
+            scenario_from_dict({**base, **top, "actor": actors}, "v.toml")
