@@ -360,7 +360,7 @@ CASES = [
             "<PrivateAction><RoutingAction><AssignRouteAction/></RoutingAction></PrivateAction>"
         ),
         "AssignRouteAction",
-        "not supported (supported routing actions: FollowTrajectoryAction)",
+        "expected one Route or CatalogReference",
     ),
     (
         "appearance",

@@ -328,3 +328,58 @@ def test_scenario_file_checks_variables_and_watched_actors() -> None:
     for top, actors, reason in cases:
         with pytest.raises(UserError, match=re.escape(reason)):
             scenario_from_dict({**base, **top, "actor": actors}, "v.toml")
+
+
+def _routing(tmp_path: Path, route_lanes: tuple[int, int], target: tuple[float, int]) -> Path:
+    road = b.write_road(tmp_path / "road.xodr")  # starts at world x = -200: s = x + 200
+    route = xosc.Route("along")
+    for s, lane in zip((300.0, 600.0), route_lanes, strict=True):
+        route.add_waypoint(xosc.LanePosition(s, 0.0, lane, 0), xosc.RouteStrategy.shortest)
+    traj = xosc.Trajectory("kink", False)
+    traj.add_shape(
+        xosc.Polyline(
+            [], [xosc.WorldPosition(100.0, 0.0, 0.0), xosc.WorldPosition(103.0, 4.0, 0.0)]
+        )
+    )
+    ents = xosc.Entities()
+    ents.add_scenario_object("Ego", b.ego_vehicle())
+    ents.add_scenario_object("lead", b.car("lead"))
+    ents.add_scenario_object("other", b.car("other"))
+    init = xosc.Init()
+    init.add_init_action("Ego", xosc.TeleportAction(xosc.WorldPosition(0, 0, 0, 0)))
+    init.add_init_action("Ego", b.step_speed(10.0))
+    absolute = xosc.Orientation(h=0.0, reference=xosc.ReferenceContext.absolute)
+    init.add_init_action(
+        "lead", xosc.TeleportAction(xosc.TrajectoryPosition(traj, 2.5, 1.0, absolute))
+    )
+    init.add_init_action("lead", b.step_speed(10.0))
+    init.add_init_action(
+        "other", xosc.TeleportAction(xosc.RoutePositionInLaneCoordinates(route, 50.0, -1, 0.2))
+    )
+    assign = b.event("assign", _time(1.0), xosc.AssignRouteAction(route))
+    s, lane = target
+    acquire = b.event(
+        "acquire", _time(2.0), xosc.AcquirePositionAction(xosc.LanePosition(s, 0, lane, 0))
+    )
+    return b.write_scenario(
+        tmp_path / "route.xosc", ents, init, [b.story("lead", assign, acquire)], 5.0, road.name
+    )
+
+
+@pytest.mark.req("OSC-021")
+def test_routes_and_route_and_trajectory_positions_on_a_straight_road(tmp_path: Path) -> None:
+    s = load_scenario(_routing(tmp_path, (1, 1), (550.0, 1)))
+    lead, other = s.actor("lead"), s.actor("other")
+    # TrajectoryPosition: 2.5 m along the 3-4-5 segment from (100, 0) is (101.5, 2), 1 m to its
+    # left along (-0.8, 0.6): (100.7, 2.6); the bench's x is 3.8 m less (the ego's front)
+    assert (lead.x, lead.y, lead.heading) == pytest.approx((100.7 - 3.8, 2.6, 0.0), abs=1e-12)
+    # RoutePosition: 50 m along a route from s = 300 (world x 100), lane -1 (y = 0) + 0.2
+    assert (other.x, other.y) == pytest.approx((150.0 - 3.8, 0.2), abs=1e-12)
+    # a route and a position to acquire along the lead's own lane change nothing on a straight road
+    assert lead.events == ()
+    ts = run_scenario(s, plots=False).timeseries
+    assert np.max(np.abs(ts["lead.x"] - (100.7 - 3.8 + 10.0 * ts["t"]))) < 1e-9
+    path = _routing(tmp_path, (1, -1), (550.0, 1))
+    _refused(path, "AssignRouteAction", "a route off lead's lane: where it changes lanes is up to")
+    path = _routing(tmp_path, (1, 1), (250.0, 1))
+    _refused(path, "AcquirePositionAction", "the route ends behind lead's start")

@@ -402,9 +402,15 @@ class _Import:
             "RelativeObjectPosition",
             "LanePosition",
             "RelativeLanePosition",
+            "RoutePosition",
+            "TrajectoryPosition",
         )
         p = only_child(el, kinds, "position")
         r = self.r
+        if p.tag == "RoutePosition":
+            return self._route_position(p)
+        if p.tag == "TrajectoryPosition":
+            return self._trajectory_position(p)
         if p.tag == "WorldPosition":
             for k in ("p", "r"):
                 if r.number(p, k, 0.0) != 0.0:
@@ -437,6 +443,78 @@ class _Import:
             target.centre + r.number(p, "offset", 0.0),
             self._orientation(p, 0.0),
         )
+
+    def _entry(self, holder: etree._Element, tag: str) -> tuple[etree._Element, Reader]:
+        """The one inline `tag` or CatalogReference to one in `holder`."""
+        found = [c for c in children(holder) if c.tag in (tag, "CatalogReference")]
+        if len(found) != 1:
+            raise refuse(holder, f"expected one {tag} or CatalogReference")
+        if found[0].tag == tag:
+            return found[0], self.r
+        entry, reader = self.catalogs.entry(found[0], self.r)
+        if entry.tag != tag:
+            raise refuse(entry, f"a {entry.tag} entry is not a {tag}")
+        return entry, reader
+
+    def _route(self, holder: etree._Element) -> list[tuple[float, float, float]]:
+        """A route's waypoints (world x, y, heading) along the straight road, in order."""
+        route, reader = self._entry(holder, "Route")
+        saved, self.r = self.r, reader
+        try:
+            if self.r.boolean(route, "closed", False):
+                raise refuse(route, "closed routes are not supported")
+            points = [self._position(child(w, "Position")) for w in route.findall("Waypoint")]  # type: ignore[arg-type]
+        finally:
+            self.r = saved
+        if len(points) < 2:
+            raise refuse(route, "a route needs at least two waypoints")
+        if any(b[0] <= a[0] for a, b in zip(points, points[1:], strict=False)):
+            raise refuse(route, "waypoints must follow the road forwards (increasing s)")
+        return points
+
+    def _route_position(self, p: etree._Element) -> tuple[float, float, float]:
+        """A RoutePosition on the straight road: the route runs along x from its first
+        waypoint, so its path s is a road x; lanes and t are the road's."""
+        points = self._route(child(p, "RouteRef"))  # type: ignore[arg-type]
+        inner = only_child(
+            child(p, "InRoutePosition"),  # type: ignore[arg-type]
+            ["FromCurrentEntity", "FromRoadCoordinates", "FromLaneCoordinates"],
+            "in-route position",
+        )
+        r = self.r
+        if inner.tag == "FromCurrentEntity":
+            x, y, h = self._placed(inner, r.string(inner, "entityRef"))
+            return x, y, self._orientation(p, h)
+        x = points[0][0] + r.number(inner, "pathS")
+        if inner.tag == "FromRoadCoordinates":
+            return x, self.road.y0 + r.number(inner, "t"), self._orientation(p, 0.0)
+        lane = self._lane(inner, int(r.number(inner, "laneId")))
+        return x, lane.centre + r.number(inner, "laneOffset", 0.0), self._orientation(p, 0.0)
+
+    def _trajectory_position(self, p: etree._Element) -> tuple[float, float, float]:
+        """A TrajectoryPosition on a polyline: the point at arc length s, t to its left."""
+        holder = child(p, "TrajectoryRef")
+        traj, reader = self._entry(holder, "Trajectory")  # type: ignore[arg-type]
+        saved, self.r = self.r, reader
+        try:
+            shape = only_child(child(traj, "Shape"), ["Polyline"], "trajectory shape")  # type: ignore[arg-type]
+            pts = [self._position(child(v, "Position"))[:2] for v in shape.findall("Vertex")]  # type: ignore[arg-type]
+        finally:
+            self.r = saved
+        if len(pts) < 2:
+            raise refuse(shape, "a polyline needs at least two vertices")
+        s_left, t = self.r.number(p, "s"), self.r.number(p, "t", 0.0)
+        for (x0, y0), (x1, y1) in zip(pts, pts[1:], strict=False):
+            seg = math.hypot(x1 - x0, y1 - y0)
+            if s_left <= seg or (x1, y1) == pts[-1]:
+                if s_left > seg:
+                    raise refuse(p, f"s is past the trajectory's end ({self.r.number(p, 's'):g} m)")
+                u = s_left / seg if seg else 0.0
+                h = math.atan2(y1 - y0, x1 - x0)
+                x, y = x0 + u * (x1 - x0), y0 + u * (y1 - y0)
+                return x - t * math.sin(h), y + t * math.cos(h), self._orientation(p, h)
+            s_left -= seg
+        raise AssertionError("unreachable")
 
     def _lane(self, el: etree._Element, lane_id: int) -> Any:
         try:
@@ -641,8 +719,8 @@ class _Import:
     ) -> None:
         """One bench event of `name`; an event timed past the StopTrigger can never fire: it
         is left out."""
-        if when is None or not _may_fire(when, self.duration):
-            return
+        if when is None or not _may_fire(when, self.duration) or change == {"route": True}:
+            return  # (a route along the actor's lane changes nothing: no bench event)
         bench = {"when": when, **change}
         self.events.setdefault(name, []).append(bench)
         self.named.setdefault((name, event.get("name")), []).append(bench)
@@ -688,9 +766,11 @@ class _Import:
     def _private(self, pa: etree._Element, e: Entity) -> dict[str, Any]:
         act = only_child(pa, _PRIVATE[:4], "private action")
         if act.tag == "RoutingAction":
-            return self._trajectory(
-                only_child(act, ["FollowTrajectoryAction"], "routing action"), e
-            )
+            kinds = ["FollowTrajectoryAction", "AssignRouteAction", "AcquirePositionAction"]
+            routing = only_child(act, kinds, "routing action")
+            if routing.tag == "FollowTrajectoryAction":
+                return self._trajectory(routing, e)
+            return self._along_lane(routing, e)
         if act.tag == "LongitudinalAction":
             speed = only_child(
                 act, ["SpeedAction", "LongitudinalDistanceAction"], "longitudinal action"
@@ -707,6 +787,28 @@ class _Import:
         return {"sync": self._sync(act, e)}
 
     # ---- actions
+    def _along_lane(self, act: etree._Element, e: Entity) -> dict[str, Any]:
+        """An AssignRouteAction or AcquirePositionAction that keeps the actor on its lane, ahead
+        of it, along the straight road: the motion it already has (a bench event that changes
+        nothing). Across lanes the route leaves where to change lanes to the simulator."""
+        if e.pose is None or e.pose[2] != 0.0:
+            raise refuse(act, f"{e.name} must head along the road (heading 0) to follow a route")
+        if act.tag == "AssignRouteAction":
+            points = self._route(act)
+        else:
+            points = [self._position(child(act, "Position"))]  # type: ignore[arg-type]
+        lane = self.road.lane_at(e.pose[1])
+        for _, y, _ in points:
+            if lane is None or self.road.lane_at(y) != lane:
+                raise refuse(
+                    act,
+                    f"a route off {e.name}'s lane: where it changes lanes is up to the "
+                    "simulator (give a LaneChangeAction)",
+                )
+        if points[-1][0] <= e.pose[0]:
+            raise refuse(act, f"the route ends behind {e.name}'s start (it cannot turn back)")
+        return {"route": True}
+
     def _relative_target(self, speed: etree._Element, e: Entity) -> dict[str, Any] | None:
         """A RelativeTargetSpeed after the Init: a change (or factor) of the ego's or its own
         speed, taken when the event fires; None for an absolute target."""
