@@ -619,7 +619,7 @@ _LATERAL = ["lateral_shape", "lateral_duration", "lateral_distance", "lateral_ac
 def _event(c: _Checker, value: Any, path: str, duration: float, start_gap: float) -> ActorEvent:
     actions = ["accel", "speed", "heading", "lateral_speed", "y", "sync", "path", "keep"]
     actions.append("variable")
-    extra = ["path_times", "relative_to", "factor"]
+    extra = ["path_times", "relative_to", "factor", "continuous"]
     tbl = c.table(value, path, ["when", *actions, *_SHAPED, *_LATERAL, *extra])
     if "when" not in tbl:
         raise c.fail(f"{path}.when", "missing (required), for example when = { time = 2.0 }")
@@ -642,6 +642,11 @@ def _event(c: _Checker, value: Any, path: str, duration: float, start_gap: float
     factor = c.boolean(tbl, "factor", path, False)
     if factor and relative is None:
         raise c.fail(f"{path}.factor", "applies with relative_to only")
+    continuous = c.boolean(tbl, "continuous", path, False)
+    if continuous and (relative != "ego" or any(k in tbl for k in ("accel", *_SHAPED))):
+        raise c.fail(
+            f"{path}.continuous", 'applies with relative_to = "ego" and a speed set at once'
+        )
     lo_speed = 0.0 if relative is None or factor else -70.0
     return ActorEvent(
         when=when,
@@ -656,6 +661,7 @@ def _event(c: _Checker, value: Any, path: str, duration: float, start_gap: float
         keep=_keep(c, tbl["keep"], f"{path}.keep") if "keep" in tbl else None,
         relative_to=relative,
         factor=factor,
+        continuous=continuous,
         **(_variable_action(c, tbl["variable"], f"{path}.variable") if "variable" in tbl else {}),
     )
 
@@ -881,6 +887,8 @@ def _event_dict(e: ActorEvent) -> dict[str, Any]:
         d["relative_to"] = e.relative_to
         if e.factor:
             d["factor"] = True
+        if e.continuous:
+            d["continuous"] = True
     if e.keep is not None:
         k = e.keep
         d["keep"] = _drop_none(

@@ -702,7 +702,7 @@ def test_distance_keeping_and_relative_speed_actions_map_and_round_trip(tmp_path
         (keep.replace('distance="12"', 'distance="12" timeGap="1"'), "give one of distance or "),
         (
             rel.replace('continuous="false"', 'continuous="true"'),
-            "a continuous relative speed is not supported",
+            "a continuous relative speed follows the ego's speed with a step",
         ),
     ]
     for i, (xml, reason) in enumerate(refusals):

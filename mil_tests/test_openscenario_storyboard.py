@@ -383,3 +383,36 @@ def test_routes_and_route_and_trajectory_positions_on_a_straight_road(tmp_path: 
     _refused(path, "AssignRouteAction", "a route off lead's lane: where it changes lanes is up to")
     path = _routing(tmp_path, (1, 1), (250.0, 1))
     _refused(path, "AcquirePositionAction", "the route ends behind lead's start")
+
+
+@pytest.mark.req("OSC-022")
+def test_continuous_speed_relative_to_the_ego(tmp_path: Path) -> None:
+    step = xosc.TransitionDynamics(xosc.DynamicsShapes.step, xosc.DynamicsDimension.time, 0)
+    follow = xosc.RelativeSpeedAction(
+        2.0, "Ego", step, xosc.SpeedTargetValueType.delta, continuous=True
+    )
+    path = _scene(tmp_path, [b.event("follow", _time(1.0), follow)], [])
+    s = load_scenario(path)
+    assert s.actor("lead").events[0].continuous
+    _round_trip(s, tmp_path / "out")
+    ts = run_scenario(s, plots=False).timeseries
+    t, v = ts["t"], ts["lead.speed"]
+    v_ego = np.hypot(ts["vx"], ts["vy"])
+    # OpenSCENARIO: continuous, the target (the ego's speed + 2 m/s) is kept at all times; the
+    # bench keeps it at every communication point from the event's (1.01 s) on
+    on = t > 1.0 + 1e-9
+    assert np.max(np.abs(v[on] - (v_ego[on] + 2.0))) < 1e-12
+    assert np.all(v[~on] == 20.0)
+    # its position: 20 m/s until 1.01 s, then each step at the speed it was given at its start
+    x0 = X_LEAD - 3.8
+    dx = np.where(on[:-1], v_ego[:-1] + 2.0, 20.0) * np.diff(t)
+    assert np.max(np.abs(ts["lead.x"] - (x0 + np.concatenate([[0.0], np.cumsum(dx)])))) < 1e-6
+    refused = xosc.RelativeSpeedAction(
+        2.0,
+        "Ego",
+        xosc.TransitionDynamics(xosc.DynamicsShapes.linear, xosc.DynamicsDimension.rate, 1),
+        xosc.SpeedTargetValueType.delta,
+        continuous=True,
+    )
+    path = _scene(tmp_path, [b.event("follow", _time(1.0), refused)], [])
+    _refused(path, "RelativeTargetSpeed", "a continuous relative speed follows the ego's speed")

@@ -272,6 +272,7 @@ class ActorEvent:
     multiply: float | None = None
     relative_to: str | None = None  # "ego" or "self": `speed` is a change (or a factor) of its
     factor: bool = False  # speed, taken when the event fires
+    continuous: bool = False  # with relative_to "ego": kept so at every communication point
 
 
 @dataclass(frozen=True)
@@ -633,6 +634,7 @@ class Actor:
         self._edged: set[Any] = set()  # edge-triggered keys whose edge has come
         self._sync: Sync | None = None
         self._keep: Keep | None = None
+        self._follow: ActorEvent | None = None  # a continuous speed relative to the ego
         # storyboard states, kept only when a trigger refers to another event
         own = any(leaf.after is not None for e in spec.events for leaf in e.when.leaves())
         self._track = track or own
@@ -667,11 +669,13 @@ class Actor:
         for i in list(self._pending):
             event = self.spec.events[i]
             if self._fires(i, event.when, t, gap, ego):
+                if event.accel is not None or event.speed is not None:
+                    self._follow = event if event.continuous else None
                 if event.relative_to is not None:
                     event = self._absolute(event, ego)
                 self.state = apply_event(self.state, event)
                 if event.keep is not None:
-                    self._keep = event.keep
+                    self._keep, self._follow = event.keep, None
                 elif event.accel is not None or event.speed is not None:
                     self._keep = None  # a later speed change takes the motion over
                 self._pending.remove(i)
@@ -686,6 +690,11 @@ class Actor:
             self._steer_sync(self._sync, ego)
         if self._keep is not None and ego is not None:
             self._hold(self._keep, ego)
+        if self._follow is not None:
+            speed = self._absolute(self._follow, ego).speed
+            self.state = replace(
+                self.state, speed=speed, accel=0.0, target_speed=None, speed_profile=None
+            )
 
     def _absolute(self, event: ActorEvent, ego: EgoView | None) -> ActorEvent:
         """The event with its relative speed target made absolute at this moment."""
@@ -713,6 +722,7 @@ class Actor:
         parts = {
             "speed": event.accel is not None or event.speed is not None,
             "keep": event.keep is not None,
+            "follow": event.continuous,
             "lateral": event.y is not None,
             "sync": event.sync is not None,
             "path": event.path is not None,
@@ -729,6 +739,7 @@ class Actor:
             "lateral": self.state.lateral_profile is None,
             "sync": self._sync is None,
             "keep": self._keep is None,
+            "follow": self._follow is None,
             "path": self.state.following is None,
         }
         for i in self._started - self._ended:

@@ -338,7 +338,7 @@ class _Writer:
                 )
             else:
                 dyn = x.TransitionDynamics(x.DynamicsShapes.step, x.DynamicsDimension.time, 0.0)
-            out.append(x.RelativeSpeedAction(e.speed, entity, dyn, kind, continuous=False))
+            out.append(x.RelativeSpeedAction(e.speed, entity, dyn, kind, continuous=e.continuous))
         elif e.shape is not None:
             dim, value = next(
                 (d, v)

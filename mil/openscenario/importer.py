@@ -821,8 +821,15 @@ class _Import:
                 target,
                 f"entityRef {ref!r}: speeds relative to the ego or the actor itself are supported",
             )
-        if self.r.boolean(target, "continuous", False):
-            raise refuse(target, "a continuous relative speed is not supported")
+        continuous = self.r.boolean(target, "continuous", False)
+        if continuous:
+            shape = self.r.string(child(speed, "SpeedActionDynamics"), "dynamicsShape")  # type: ignore[arg-type]
+            if ref != self.ego_name or shape != "step":
+                raise refuse(
+                    target,
+                    "a continuous relative speed follows the ego's speed with a step "
+                    "(a transition towards a moving target is the simulator's choice)",
+                )
         kind = self.r.string(target, "speedTargetValueType", "delta")
         if kind not in ("delta", "factor"):
             raise refuse(target, f"speedTargetValueType {kind!r} is not supported")
@@ -832,6 +839,8 @@ class _Import:
         }
         if kind == "factor":
             out["factor"] = True
+        if continuous:
+            out["continuous"] = True
         return out
 
     def _keep(self, act: etree._Element, e: Entity) -> dict[str, Any]:
