@@ -416,3 +416,24 @@ def test_continuous_speed_relative_to_the_ego(tmp_path: Path) -> None:
     )
     path = _scene(tmp_path, [b.event("follow", _time(1.0), refused)], [])
     _refused(path, "RelativeTargetSpeed", "a continuous relative speed follows the ego's speed")
+
+
+@pytest.mark.req("OSC-021")
+def test_a_state_condition_on_a_route_event_is_refused(tmp_path: Path) -> None:
+    path = _routing(tmp_path, (1, 1), (550.0, 1))
+    cond = (
+        '<StoryboardElementStateCondition storyboardElementType="event" '
+        'storyboardElementRef="assign" state="endTransition"/>'
+    )
+    text = path.read_text()
+    start = text.index("<SimulationTimeCondition", text.index('name="acquire"'))
+    end = text.index("/>", start) + 2
+    text = text[:start] + cond + text[end:]
+    speed = (
+        '<LongitudinalAction><SpeedAction><SpeedActionDynamics dynamicsShape="step" '
+        'value="0" dynamicsDimension="time"/><SpeedActionTarget><AbsoluteTargetSpeed value="0"/>'
+        "</SpeedActionTarget></SpeedAction></LongitudinalAction>"
+    )
+    routing = re.compile(r"<RoutingAction>\s*<AcquirePositionAction>.*?</RoutingAction>", re.S)
+    path.write_text(routing.sub(speed, text))
+    _refused(path, "StoryboardElementStateCondition", "'assign' only assigns a route")

@@ -180,6 +180,7 @@ class _Import:
         self.named: dict[tuple[str, str | None], list[dict[str, Any]]] = {}
         self.acts: dict[str, tuple[float, bool]] = {}  # act name: its start (time, strict)
         self.travelled: list[tuple[str, etree._Element]] = []  # TraveledDistanceConditions
+        self.routes: set[str | None] = set()  # events and actions that only assign a route
 
     def _variables(self) -> dict[str, float]:
         """The VariableDeclarations: numeric (and boolean, as 1 or 0) start values."""
@@ -719,8 +720,11 @@ class _Import:
     ) -> None:
         """One bench event of `name`; an event timed past the StopTrigger can never fire: it
         is left out."""
-        if when is None or not _may_fire(when, self.duration) or change == {"route": True}:
-            return  # (a route along the actor's lane changes nothing: no bench event)
+        if change == {"route": True}:  # a route along the actor's lane changes nothing
+            self.routes |= {event.get("name"), action.get("name")}
+            return
+        if when is None or not _may_fire(when, self.duration):
+            return
         bench = {"when": when, **change}
         self.events.setdefault(name, []).append(bench)
         self.named.setdefault((name, event.get("name")), []).append(bench)
@@ -1258,6 +1262,12 @@ class _Import:
                 if not isinstance(ref, _StateRef):
                     continue
                 owner, targets = actor, self.named.get((actor, ref.name))
+                if targets is None and ref.name in self.routes:
+                    raise refuse(
+                        ref.el,
+                        f"{ref.name!r} only assigns a route (no bench event: on a straight "
+                        "road it changes nothing), so it has no states to read",
+                    )
                 if targets is None:
                     owners = sorted({a for a, n in self.named if n == ref.name})
                     if not owners:
