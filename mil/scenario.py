@@ -626,7 +626,7 @@ def _event(c: _Checker, value: Any, path: str, duration: float, start_gap: float
     when = c.trigger(tbl["when"], f"{path}.when", ego_kinds=True)
     if when.time is not None and when.time > duration:
         raise c.fail(f"{path}.when.time", f"{when.time:g} s is after the end ({duration:g} s)")
-    if when.gap is not None and when.gap >= start_gap:
+    if when.gap is not None and not when.above and when.gap >= start_gap:
         raise c.fail(
             f"{path}.when.gap",
             f"{when.gap:g} m is not less than the actor's gap at the start ({start_gap:g} m), "

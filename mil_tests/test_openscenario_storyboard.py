@@ -35,7 +35,13 @@ def _own(name: str, cond: Any, actor: str, edge: Any = None) -> Any:
     return xosc.EntityTrigger(name, 0, edge or xosc.ConditionEdge.none, cond, actor)
 
 
-def _scene(tmp_path: Path, lead_events: list, other_events: list, variables: Any = None) -> Path:
+def _scene(
+    tmp_path: Path,
+    lead_events: list,
+    other_events: list,
+    variables: Any = None,
+    ego_events: tuple = (),
+) -> Path:
     road = b.write_road(tmp_path / "road.xodr")
     ents = xosc.Entities()
     ents.add_scenario_object("Ego", b.ego_vehicle())
@@ -48,7 +54,8 @@ def _scene(tmp_path: Path, lead_events: list, other_events: list, variables: Any
     init.add_init_action("lead", b.step_speed(20.0))
     init.add_init_action("other", xosc.TeleportAction(xosc.WorldPosition(X_OTHER, 3.5, 0, 0)))
     init.add_init_action("other", b.step_speed(20.0))
-    stories = [b.story(n, *ev) for n, ev in (("lead", lead_events), ("other", other_events)) if ev]
+    groups = (("lead", lead_events), ("other", other_events), ("Ego", ego_events))
+    stories = [b.story(n, *ev) for n, ev in groups if ev]
     return b.write_scenario(
         tmp_path / "board.xosc", ents, init, stories, 10.0, road.name, variables=variables
     )
@@ -437,3 +444,31 @@ def test_a_state_condition_on_a_route_event_is_refused(tmp_path: Path) -> None:
     routing = re.compile(r"<RoutingAction>\s*<AcquirePositionAction>.*?</RoutingAction>", re.S)
     path.write_text(routing.sub(speed, text))
     _refused(path, "StoryboardElementStateCondition", "'assign' only assigns a route")
+
+
+@pytest.mark.req("OSC-018")
+def test_a_global_action_runs_on_the_road_user_its_trigger_reads(tmp_path: Path) -> None:
+    variables = xosc.VariableDeclarations()
+    variables.add_variable(xosc.Variable("close", xosc.ParameterType.boolean, "false"))
+    near = xosc.RelativeDistanceCondition(
+        200.0, xosc.Rule.greaterThan, xosc.RelativeDistanceType.longitudinal, "lead", freespace=True
+    )
+    mark = b.event(
+        "mark",
+        xosc.EntityTrigger("far", 0, xosc.ConditionEdge.none, near, "Ego"),
+        xosc.VariableSetAction("close", "true"),
+    )
+    is_close = xosc.ValueTrigger(
+        "c", 0, xosc.ConditionEdge.none, xosc.VariableCondition("close", "true", xosc.Rule.equalTo)
+    )
+    path = _scene(tmp_path, [], [b.event("stop", is_close, b.step_speed(0.0))], variables, (mark,))
+    s = load_scenario(path)
+    # on the ego's maneuver group, but its condition reads the lead: the lead carries it
+    assert s.actor("lead").events[0].variable == "close"
+    assert s.actor("lead").events[0].set_to == 1.0 and s.variables == (("close", 0.0),)
+    ts = run_scenario(s, plots=False).timeseries
+    # by hand: the gap (the lead's rear less the ego's front) starts at 200 - 2.25 - 3.8 =
+    # 193.95 m and opens at 20 - 10 m/s: past 200 m after 0.605 s, seen at 0.61
+    t0 = ts["t"][np.nonzero(ts["lead.gap"] > 200.0)[0][0]]
+    assert t0 == pytest.approx(0.61, abs=0.015)
+    assert abs(_at(ts, "other.x", 5.0) - (X_OTHER - 3.8 + 20.0 * t0)) < TOL

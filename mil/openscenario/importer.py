@@ -731,12 +731,22 @@ class _Import:
         self.named[(name, action.get("name"))] = [bench]
 
     def _host(self, names: list[str], event: etree._Element) -> str:
-        """The actor whose bench events carry a global action: the maneuver group's first
-        actor other than the ego, else the first such entity of the file."""
+        """The actor whose bench events carry a global action: the first road user other than
+        the ego that its StartTrigger names (its conditions read that one), else the maneuver
+        group's first, else the file's first."""
         movable = [
             n for n, e in self.entities.items() if n != self.ego_name and e.kind != "scenery"
         ]
-        host = next((n for n in names if n in movable), movable[0] if movable else None)
+        trig = event.find("StartTrigger")
+        named = (
+            []
+            if trig is None
+            else [
+                self.r.string(x, "entityRef") for x in trig.iter() if x.get("entityRef") is not None
+            ]
+        )
+        candidates = [n for n in (*named, *names) if n in movable]
+        host = candidates[0] if candidates else (movable[0] if movable else None)
         if host is None:
             raise refuse(event, "a global action needs a road user other than the ego to run on")
         return host
