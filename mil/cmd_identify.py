@@ -7,9 +7,11 @@ import math
 from pathlib import Path
 
 from controller.vehicle import DEFAULT_VEHICLE_FILE, load_vehicle
+from mil import provenance
 from mil.errors import UserError
+from mil.fmu_notice import ensure_fmu
 from mil.identify import identify, plant_factory, to_toml
-from models.fmu_build import ensure_fmu
+from mil.outputs import out_file
 
 
 def _overrides(items: list[str]) -> dict[str, float]:
@@ -33,9 +35,12 @@ def _command(args: argparse.Namespace) -> int:
         else DEFAULT_VEHICLE_FILE.with_name(f"vehicle_{args.vehicle}.toml")
     )
     parameters = _overrides(args.set or [])
-    result = identify(plant_factory(ensure_fmu(), args.vehicle, parameters))
+    out_file(out, "--out")
+    fmu = ensure_fmu()
+    result = identify(plant_factory(fmu, args.vehicle, parameters))
     try:
         out.write_text(to_toml(result, args.vehicle, parameters))
+        provenance.write_beside(out, provenance.record(args.argv, fmu=fmu))
     except OSError as exc:
         raise UserError(f"--out {out}: cannot write ({exc.strerror})") from None
     try:

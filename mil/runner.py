@@ -13,8 +13,10 @@ import numpy as np
 from controller.types import Plan
 from mil.errors import UserError
 from mil.kpis import compute_kpis
-from mil.loop import Channel, ControllerLike, EgoGeometry, LoopConfig, Recording, simulate
+from mil.loop import Channel, ControllerLike, EgoGeometry, Loop, LoopConfig, Recording
 from mil.scenario import Scenario
+from mil.whatif.judge import judge_against_forks
+from mil.whatif.timeline import run_recorded
 
 
 @dataclass(frozen=True)
@@ -28,6 +30,7 @@ class RunResult:
     out_dir: Path | None = None
     files: tuple[Path, ...] = ()
     cpu_time: float = 0.0  # s of this process's CPU over the loop (beside kpis["wall_time"])
+    notes: tuple[str, ...] = ()  # what a user's plant FMU lacks (see models.mapped_plant)
 
     @property
     def timeseries(self) -> dict[str, np.ndarray]:
@@ -72,15 +75,55 @@ def run_scenario(
     plots: bool = True,
     controller: ControllerLike | None = None,
     loop: LoopConfig | None = None,
+    reference: bool = True,
+    criticality: tuple[str, ...] = (),
+    provenance: Mapping[str, Any] | None = None,
 ) -> RunResult:
     """Run `scenario` in closed loop on the plant FMU with the controller of `profile`.
 
     `plant` lets a caller (a campaign worker) reuse one Plant instance: it is reset to the
-    scenario's start here. With `out_dir` the run's files (and with `plots`, its figures) are
-    written there (see `mil.results`).
+    scenario's start here. A scenario (or its vehicle file) with a `[plant]` table runs on that
+    FMU instead (a given `plant` is used only if it is that FMU). With `reference` the KPIs carry
+    `ref_brake` (full braking forked from the trigger, see `mil.whatif.reference`);
+    `criticality` may ask for `ttb` and `tts`. With `out_dir` the run's files (and with
+    `plots`, its figures) are written there (see `mil.results`), `provenance` into its
+    `run.json`.
     """
-    from models.plant import Plant, PlantInputs
+    from models.plant import PlantInputs
 
+    plant, geometry = start_plant(scenario, fmu_path, plant)
+    ctrl = controller if controller is not None else make_controller(profile)
+    start, cpu_start = time.perf_counter(), time.process_time()
+    bench = Loop(scenario, plant, PlantInputs, ctrl, geometry, loop or LoopConfig())
+    if reference or criticality:
+        rec, timeline = run_recorded(bench)
+    else:
+        rec, timeline = bench.run(), None
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
+    kpis = compute_kpis(scenario, rec, wall)
+    if timeline is not None:
+        kpis.update(judge_against_forks(kpis, rec, timeline, plant, reference, criticality))
+    files: list[Path] = []
+    if out_dir is not None:
+        files = save_run(out_dir, scenario, kpis, rec, geometry, plots, provenance)
+    notes = tuple(getattr(plant, "notes", ()))
+    return RunResult(scenario, kpis, rec, geometry, out_dir, tuple(files), cpu, notes)
+
+
+def start_plant(
+    scenario: Scenario, fmu_path: Path | None = None, plant: Any = None
+) -> tuple[Any, EgoGeometry]:
+    """The scenario's plant (its own `[plant]` FMU, else `plant` or the built-in one at
+    `fmu_path`), reset to the scenario's start, and the ego geometry it gives."""
+    from models.plant import Plant
+
+    spec = plant_spec(scenario)
+    if spec is not None and getattr(plant, "spec", None) != spec:
+        from models.mapped_plant import MappedPlant
+
+        plant = MappedPlant(spec, vehicle=scenario.ego.vehicle)
+    elif spec is None and getattr(plant, "spec", None) is not None:
+        plant = None
     if plant is None:
         from models.fmu_build import ensure_fmu
 
@@ -89,15 +132,17 @@ def run_scenario(
         plant.reset(vehicle=scenario.ego.vehicle)
     geometry = ego_geometry(plant.vehicle)
     plant.reset(x0=-geometry.cg_to_front, y0=scenario.ego.y, yaw0=0.0, v0=scenario.ego.speed)
-    ctrl = controller if controller is not None else make_controller(profile)
-    start, cpu_start = time.perf_counter(), time.process_time()
-    rec = simulate(scenario, plant, PlantInputs, ctrl, geometry, loop or LoopConfig())
-    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
-    kpis = compute_kpis(scenario, rec, wall)
-    files: list[Path] = []
-    if out_dir is not None:
-        files = save_run(out_dir, scenario, kpis, rec, geometry, plots)
-    return RunResult(scenario, kpis, rec, geometry, out_dir, tuple(files), cpu)
+    return plant, geometry
+
+
+def plant_spec(scenario: Scenario) -> Any:
+    """The user's plant FMU of a scenario: its own `[plant]`, else its vehicle file's, else
+    None (the built-in plant)."""
+    if scenario.plant is not None:
+        return scenario.plant
+    from models.vehicle_params import load_vehicle
+
+    return load_vehicle(scenario.ego.vehicle).plant
 
 
 def save_run(
@@ -107,10 +152,11 @@ def save_run(
     rec: Recording,
     geometry: EgoGeometry,
     plots: bool = True,
+    provenance: Mapping[str, Any] | None = None,
 ) -> list[Path]:
     from mil.results import write_run
 
-    files = write_run(out_dir, scenario, kpis, rec.channels, rec.data)
+    files = write_run(out_dir, scenario, kpis, rec.channels, rec.data, provenance=provenance)
     if plots:
         from mil.plots import plot_run
 

@@ -4,6 +4,8 @@ A scenario is a built-in name (`mil/scenarios/<name>.toml`) or a file. Overrides
 TOML by dotted path before validation (`ego.speed`, `road.friction`, `sensor.noise_position`,
 actors by name: `actor.lead.x`, `actor.lead.event.0.when.gap`), so an override is validated like
 the file itself. Every problem is one `UserError` naming the file, the key and the reason.
+An optional `[plant]` table (see `models.plant_map`) puts the user's own plant FMU in the loop,
+and `ego.vehicle` may name a vehicle file (`.toml`, relative to the scenario file).
 """
 
 from __future__ import annotations
@@ -34,13 +36,18 @@ from models.actors import (
     half_extent_x,
 )
 from models.driver import DriverAction, DriverSpec
+from models.plant_map import PlantSpec, parse_plant_table, plant_to_dict
 from models.road import FrictionZone, RoadSpec
 from models.sensor import SensorSpec
-from models.vehicle_params import available_vehicles
+from models.vehicle_params import available_vehicles, load_vehicle
 
 BUILTIN_DIR = Path(__file__).parent / "scenarios"
+PROTOCOL_PREFIX = "protocols/"  # `mil run protocols/ncap-ccrs` runs a protocol base file
 FORMAT = 1
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]*$")
+MIN_DURATION = 0.1  # s: ten communication steps of the default 10 ms
+ACTOR_X = (-1000.0, 10000.0)  # m: where an actor may start along the road
+OFF_ROAD = 50.0  # m: how far beside the road's edges an actor may start
 _REQUIRED = object()
 _TRIGGER_KEYS = TRIGGER_KINDS
 _TRIGGER_OPTIONS = (
@@ -91,6 +98,7 @@ class Scenario:
     driver: DriverSpec | None = None
     scenery: tuple[Scenery, ...] = ()
     primary: str | None = None  # the actor `final_gap` and the driver's gap refer to
+    plant: PlantSpec | None = None  # the user's own plant FMU ([plant]); None: the built-in one
     variables: tuple[tuple[str, float], ...] = ()  # storyboard variables and their start values
     source: str = field(default="", compare=False)
 
@@ -112,6 +120,25 @@ def builtin_names() -> list[str]:
     return sorted(p.stem for p in BUILTIN_DIR.glob("*.toml"))
 
 
+def protocol_names() -> list[str]:
+    """The protocol base scenarios, as names `mil run` takes (`protocols/<stem>`)."""
+    return sorted(PROTOCOL_PREFIX + p.stem for p in (BUILTIN_DIR / "protocols").glob("*.toml"))
+
+
+def _check_name(c: _Checker, name: str) -> None:
+    """A scenario name becomes the default result folder (`results/<name>`): one plain folder
+    name, so a name like `../../x` or `/tmp/x` is refused rather than written outside results/."""
+    if not name.strip():
+        raise c.fail("name", "must not be empty")
+    bad = [ch for ch in ("/", "\\") if ch in name]
+    if bad or name.startswith(".") or any(ord(ch) < 32 for ch in name):
+        raise c.fail(
+            "name",
+            f"must be a plain folder name (no / or \\, not starting with '.', no control "
+            f"characters): it names the result folder results/<name>; got {name!r}",
+        )
+
+
 def _resolve(source: str | Path) -> Path:
     path = Path(source)
     if isinstance(source, str) and (BUILTIN_DIR / f"{source}.toml").is_file():
@@ -130,21 +157,22 @@ def load_scenario(source: str | Path, overrides: Mapping[str, object] | None = N
     """The validated scenario from a built-in name, a TOML file or an OpenSCENARIO file (`.xosc`,
     whose parameters are overridden as `param.NAME` and whose ego is named by `osc.ego`), with
     `overrides` applied. Every command that takes a scenario loads it here."""
-    raw, where = load_document(source, overrides)
-    return scenario_from_dict(raw, where)
+    raw, where, base = load_document(source, overrides)
+    return scenario_from_dict(raw, where, base)
 
 
 def load_document(
     source: str | Path, overrides: Mapping[str, object] | None = None
-) -> tuple[dict[str, Any], str]:
-    """The raw scenario document (format v1, overrides applied) and the name errors use."""
+) -> tuple[dict[str, Any], str, Path]:
+    """The raw scenario document (format v1, overrides applied), the name errors use and the
+    folder its relative paths start from."""
     path = _resolve(source)
     if path.suffix.lower() == ".xosc":
         from mil.openscenario.importer import import_scenario, split_overrides
 
         params, ego, rest = split_overrides(overrides)
         raw = import_scenario(path, params, ego)
-        return (apply_overrides(raw, rest) if rest else raw), str(path)
+        return (apply_overrides(raw, rest) if rest else raw), str(path), path.parent
     for key in overrides or {}:
         if key.startswith("param.") or key == "osc.ego":
             raise UserError(f"--set {key}: only OpenSCENARIO (.xosc) scenarios take parameters")
@@ -157,7 +185,7 @@ def load_document(
         raise UserError(f"{where}: cannot be read: {exc}") from None
     if overrides:
         raw = apply_overrides(raw, overrides)
-    return raw, where
+    return raw, where, path.parent
 
 
 def parse_set(items: Iterable[str]) -> dict[str, object]:
@@ -227,6 +255,16 @@ def _child(node: Any, part: str, prefix: list[str], dotted: str) -> Any:
     if not isinstance(node, dict):
         raise UserError(f"--set {dotted}: {'.'.join(prefix[:-1])} is not a table")
     if part not in node:
+        following = dotted.split(".")[len(prefix)]
+        if following.isdigit():
+            owner = ".".join(prefix[:-1])
+            table = ".".join(
+                p for j, p in enumerate(prefix) if not (j == 1 and prefix[0] == "actor")
+            )
+            raise UserError(
+                f"--set {dotted}: {owner} has no {part} entries to index (add a [[{table}]] "
+                "table in the scenario file first)"
+            )
         node[part] = {}
     return node[part]
 
@@ -456,8 +494,12 @@ def _kind(v: Any) -> str:
     return type(v).__name__
 
 
-def scenario_from_dict(raw: Mapping[str, Any], where: str) -> Scenario:
-    """Validate a parsed scenario document; `where` names it in error messages."""
+def scenario_from_dict(
+    raw: Mapping[str, Any], where: str, base_dir: Path | None = None
+) -> Scenario:
+    """Validate a parsed scenario document; `where` names it in error messages, `base_dir`
+    (default: the folder of `where`) anchors its relative paths."""
+    base = base_dir if base_dir is not None else Path(where).parent
     c = _Checker(where)
     top = c.table(
         dict(raw),
@@ -474,18 +516,20 @@ def scenario_from_dict(raw: Mapping[str, Any], where: str) -> Scenario:
             "sensor",
             "driver",
             "scenery",
+            "plant",
             "variables",
         ],
     )
     c.integer(top, "format", "", FORMAT, FORMAT, FORMAT)
     name = c.string(top, "name", "")
-    if not name.strip():
-        raise c.fail("name", "must not be empty")
-    duration = c.number(top, "duration", "", lo=0.0, hi=600.0, lo_open=True)
+    _check_name(c, name)
+    duration = c.number(
+        top, "duration", "", lo=MIN_DURATION, hi=600.0, hint="at least ten 10 ms steps"
+    )
     road = _road(c, top.get("road", {}))
     if "ego" not in top:
         raise c.fail("ego", "missing (required table [ego] with at least speed)")
-    ego = _ego(c, top["ego"], road)
+    ego = _ego(c, top["ego"], road, base)
     variables = top.get("variables", {})
     if not isinstance(variables, dict):
         raise c.fail("variables", f"expected a table of numbers, got {_kind(variables)}")
@@ -493,7 +537,8 @@ def scenario_from_dict(raw: Mapping[str, Any], where: str) -> Scenario:
         if not _NAME.match(var):
             raise c.fail(f"variables.{var}", "must be a letter then letters, digits, - or _")
         c.variables[var] = c.number(variables, var, "variables")
-    actors = _watch(c, _actors(c, top, duration))
+    actors = _watch(c, _actors(c, top, duration, road))
+    _check_clear_of_ego(c, ego, actors)
     primary = c.string(top, "primary", "", None)
     if primary is not None and primary not in {a.name for a in actors}:
         raise c.fail("primary", f"no actor named {primary!r}")
@@ -508,6 +553,7 @@ def scenario_from_dict(raw: Mapping[str, Any], where: str) -> Scenario:
         driver=_driver(c, top["driver"]) if "driver" in top else None,
         scenery=_scenery(c, top),
         primary=primary,
+        plant=parse_plant_table(top["plant"], where, base) if "plant" in top else None,
         variables=tuple(c.variables.items()),
         source=where,
     )
@@ -539,17 +585,43 @@ def _road(c: _Checker, value: Any) -> RoadSpec:
     )
 
 
-def _ego(c: _Checker, value: Any, road: RoadSpec) -> EgoSpec:
+def _ego(c: _Checker, value: Any, road: RoadSpec, base: Path) -> EgoSpec:
     tbl = c.table(value, "ego", ["speed", "vehicle", "y"])
     vehicle = c.string(tbl, "vehicle", "ego", "sedan")
-    if vehicle not in available_vehicles():
+    if vehicle.endswith(".toml"):
+        path = (base / vehicle).resolve()
+        if not path.is_file():
+            raise c.fail("ego.vehicle", f"no such vehicle file {path}")
+        vehicle = str(path)
+        load_vehicle(vehicle)  # its own problems (and its [plant] table's) name that file
+    elif vehicle not in available_vehicles():
         shipped = ", ".join(available_vehicles())
         raise c.fail("ego.vehicle", f"unknown vehicle {vehicle!r} (shipped: {shipped})")
     y = c.number(tbl, "y", "ego", 0.0, lo=road.y_right, hi=road.y_left, hint="off the road")
     return EgoSpec(speed=c.number(tbl, "speed", "ego", lo=0.0, hi=70.0), vehicle=vehicle, y=y)
 
 
-def _actors(c: _Checker, top: dict[str, Any], duration: float) -> tuple[ActorSpec, ...]:
+def _check_clear_of_ego(c: _Checker, ego: EgoSpec, actors: Iterable[ActorSpec]) -> None:
+    """No actor may overlap the ego's footprint at t = 0 (front bumper at x = 0): the run would
+    start in a collision."""
+    from mil.collision import corners, intersect
+    from models.plant_map import bench_variables
+
+    params = load_vehicle(ego.vehicle).parameters  # what it leaves out has the plant's default
+    length, width = (params.get(k, bench_variables()[k].start) for k in ("length", "width"))
+    box = corners(-0.5 * length, ego.y, 0.0, length, width)
+    for a in actors:
+        if intersect(box, corners(a.x, a.y, a.heading, a.length, a.width)):
+            raise c.fail(
+                f"actor.{a.name}",
+                f"overlaps the ego at t = 0 (the ego covers x {-length:g}..0 m, "
+                f"y {ego.y - 0.5 * width:g}..{ego.y + 0.5 * width:g} m): move it clear",
+            )
+
+
+def _actors(
+    c: _Checker, top: dict[str, Any], duration: float, road: RoadSpec
+) -> tuple[ActorSpec, ...]:
     out: list[ActorSpec] = []
     for i, a in enumerate(c.array_of_tables(top, "actor", "")):
         name = a.get("name")
@@ -578,7 +650,7 @@ def _actors(c: _Checker, top: dict[str, Any], duration: float) -> tuple[ActorSpe
             raise c.fail(f"{path}.type", f"must be one of {', '.join(ACTOR_TYPES)}, got {kind!r}")
         length = c.number(a, "length", path, lo=0.0, hi=30.0, lo_open=True)
         width = c.number(a, "width", path, lo=0.0, hi=5.0, lo_open=True)
-        x = c.number(a, "x", path)
+        x = c.number(a, "x", path, lo=ACTOR_X[0], hi=ACTOR_X[1], hint="along the road from the ego")
         heading = c.number(a, "heading", path, 0.0, lo=-2 * math.pi, hi=2 * math.pi)
         start_gap = x - half_extent_x(length, width, heading)
         events = []
@@ -601,7 +673,14 @@ def _actors(c: _Checker, top: dict[str, Any], duration: float) -> tuple[ActorSpe
                 length=length,
                 width=width,
                 x=x,
-                y=c.number(a, "y", path),
+                y=c.number(
+                    a,
+                    "y",
+                    path,
+                    lo=road.y_right - OFF_ROAD,
+                    hi=road.y_left + OFF_ROAD,
+                    hint=f"more than {OFF_ROAD:g} m off the road",
+                ),
                 heading=heading,
                 speed=c.number(a, "speed", path, 0.0, lo=0.0, hi=70.0),
                 lateral_speed=c.number(a, "lateral_speed", path, 0.0, lo=-20.0, hi=20.0),
@@ -990,6 +1069,8 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         actors.append(d)
     if actors:
         doc["actor"] = actors
+    if s.plant is not None:
+        doc["plant"] = plant_to_dict(s.plant)
     if s.scenery:
         doc["scenery"] = [
             {

@@ -134,7 +134,8 @@ def test_steering_kpis_count_only_while_steering() -> None:
     assert k["maneuver"] == "steer"
     assert k["first_intervention"]["mode"] == "warn" and k["first_intervention"]["t"] == 0.0
     assert k["trigger"]["mode"] == "steer" and k["trigger"]["t"] == pytest.approx(1.0)
-    assert k["max_lateral_error"] == 0.03 and k["max_heading_error"] == 0.004
+    # no plan to measure the pose against: the controller's own 0.03 is not taken (UX-KPI)
+    assert k["max_lateral_error"] == 0.0 and k["max_heading_error"] == 0.004
     assert k["max_steer_rate"] == pytest.approx(0.05 / 0.01)
     assert k["warning_lead_time"] == pytest.approx(1.0)
 
@@ -148,7 +149,7 @@ def test_driver_override_reaches_controller_and_plant() -> None:
     before, after = ctrl.inputs[99].driver, ctrl.inputs[100].driver
     assert (before.steer_torque, before.brake_pedal) == (0.0, 0.0)
     assert (after.steer_torque, after.brake_pedal) == (4.0, 0.5)
-    assert plant.log[99][1].brake_decel == 0.0 and plant.log[100][1].brake_decel == 5.0
+    assert plant.log[99][1].brake_decel == 0.0 and plant.log[100][1].brake_decel == 0.5 * 15.0
 
 
 @pytest.mark.req("MIL-001")

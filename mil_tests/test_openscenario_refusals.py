@@ -508,9 +508,7 @@ CASES = [
     ),
     (
         "acceleration-direction",
-        *_cond(
-            '<AccelerationCondition value="1" rule="greaterThan" direction="lateral"/>', "lead"
-        ),
+        *_cond('<AccelerationCondition value="1" rule="greaterThan" direction="lateral"/>', "lead"),
         "AccelerationCondition",
         "an acceleration in a direction is not supported",
     ),

@@ -646,6 +646,22 @@ class Actor:
         self._claims: dict[int, set[str]] = {}
         self._owner: dict[str, int] = {}
 
+    @property
+    def is_free(self) -> bool:
+        """No event pending and no motion program under way (distance keeping, synchronisation,
+        a speed following the ego's, shaped transition, path): from now on the actor moves as its
+        state propagates."""
+        st = self.state
+        return not (
+            self._pending
+            or self._sync is not None
+            or self._keep is not None
+            or self._follow is not None
+            or st.speed_profile is not None
+            or st.lateral_profile is not None
+            or st.following is not None
+        )
+
     def near_face_x(self) -> float:
         """x of the footprint's face nearest to an ego coming from -x."""
         s = self.state

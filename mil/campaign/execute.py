@@ -20,6 +20,8 @@ from mil.campaign.outcome import Outcome
 from mil.campaign.progress import Progress
 from mil.campaign.spec import RECORDED_APART, Campaign
 from mil.campaign.store import RunRow, Store
+from mil.kpis import FORK_KPI_NAMES
+from mil.whatif.reference import worse_than_braking
 
 
 class Executor(Protocol):
@@ -57,7 +59,9 @@ def judge(campaign: Campaign, case: Case, outcome: Outcome) -> tuple[dict | None
     if campaign.kpis is None:
         wanted = [k for k in outcome.kpis if k not in RECORDED_APART]
     else:
-        wanted = list(dict.fromkeys([*campaign.kpis, *(c.kpi for c in criteria)]))
+        # the fork-based reference is always kept: the report judges every run against it
+        forks = [k for k in FORK_KPI_NAMES if k in outcome.kpis]
+        wanted = list(dict.fromkeys([*campaign.kpis, *(c.kpi for c in criteria), *forks]))
     missing = [k for k in wanted if k not in outcome.kpis]
     kpis = {k: outcome.kpis[k] for k in wanted if k in outcome.kpis}
     if missing:
@@ -138,17 +142,25 @@ def run_campaign(
     fmu_hash: str | None,
     stream: TextIO | None = None,
     timing: Timing | None = None,
+    cases: list[Case] | None = None,
 ) -> dict[str, Any]:
-    """Run what the database is missing of the campaign; a summary of the whole campaign."""
+    """Run what the database is missing of the campaign (of `cases` only, when given: a part
+    chosen with `mil.campaign.select`); a summary of the whole campaign, or of that part."""
     from mil.campaign import envelope
 
     store.begin(campaign)
     if campaign.envelope is not None:
         envelope.run_envelope(campaign, store, executor, fmu_hash, stream, timing)
     else:
-        done = store.done_ids()
-        todo = [c for c in campaign.cases() if c.run_id not in done]
-        counts = store.verdict_counts()
+        chosen = campaign.cases() if cases is None else cases
+        ids = {c.run_id for c in chosen}
+        done = store.done_ids() & ids
+        todo = [c for c in chosen if c.run_id not in done]
+        counts = (
+            store.verdict_counts()
+            if cases is None
+            else summary([r for r in store.rows() if r.run_id in ids])
+        )
         progress = Progress(
             campaign.name,
             len(todo) + len(done),
@@ -161,9 +173,12 @@ def run_campaign(
             run_cases(campaign, store, executor, todo, fmu_hash, progress, timing)
         finally:
             progress.close()
+        if cases is not None:
+            return summary([r for r in store.rows() if r.run_id in ids])
     return summary(store.rows())
 
 
 def summary(rows: list[RunRow]) -> dict[str, Any]:
     counts = {v: sum(r.verdict == v for r in rows) for v in ("pass", "fail", "error")}
-    return {"runs": len(rows), **counts}
+    worse = sum(worse_than_braking(r.kpis or {}) for r in rows)
+    return {"runs": len(rows), **counts, "worse_than_braking": worse}

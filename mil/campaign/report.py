@@ -2,7 +2,8 @@
 
 Summary; outcome maps over two parameters (one panel per friction value) with the physical
 limits of `mil.campaign.limits` drawn over them when the axes are ego speed and a gap; the KPI
-distributions; the envelope table of an envelope campaign; and the failing runs with their
+distributions; the envelope table of an envelope campaign; per sweep, the runs worse than full
+braking from their trigger (`mil.whatif.reference`); and the failing runs with their
 parameters and the command that re-runs one with plots. What each map shows is also embedded as
 JSON (`<script id="outcome-maps">`) so that a reader, or a test, can check it against the data.
 """
@@ -25,8 +26,38 @@ from mil.campaign.outcome import is_number
 from mil.campaign.spec import Campaign
 from mil.campaign.store import RunRow, Store
 from mil.errors import UserError
+from mil.kpis import KPI_UNITS
+from mil.whatif.reference import worse_than_braking
 
 FRICTION = "road.friction"
+# The unit of a scenario parameter, by the last part of its dotted path (format v1's keys).
+PARAM_UNITS = {
+    "speed": "m/s",
+    "lateral_speed": "m/s",
+    "noise_speed": "m/s",
+    "gap": "m",
+    "x": "m",
+    "y": "m",
+    "x_start": "m",
+    "x_end": "m",
+    "length": "m",
+    "width": "m",
+    "lane_width": "m",
+    "range": "m",
+    "noise_position": "m",
+    "duration": "s",
+    "time": "s",
+    "latency": "s",
+    "accel": "m/s^2",
+    "heading": "rad",
+    "fov": "rad",
+    "friction": "1",
+    "mu": "1",
+    "dropout": "1",
+    "steer_torque": "N m",
+    "brake_pedal": "1",
+    "accel_pedal": "1",
+}
 COLORS = {"pass": "#2a9d52", "fail": "#d1342f", "error": "#8a8a8a"}
 CURVE_POINTS = 60
 
@@ -154,6 +185,18 @@ def _curves(
     return curves
 
 
+def axis_label(path: str) -> str:
+    """A parameter path with its unit, `ego.speed [m/s]` (the path alone when unknown)."""
+    unit = PARAM_UNITS.get(path.split(".")[-1])
+    return f"{path} [{unit}]" if unit else path
+
+
+def kpi_label(name: str) -> str:
+    """A KPI name with its unit, `final_gap [m]` (the name alone for a count or a label)."""
+    unit = KPI_UNITS.get(name)
+    return f"{name} [{unit}]" if unit else name
+
+
 def _map_figure(panel: MapPanel, envelope_points: list[tuple[float, float]]) -> str:
     fig = Figure(figsize=(6.4, 4.4), layout="constrained")
     ax = fig.add_subplot()
@@ -186,8 +229,8 @@ def _map_figure(panel: MapPanel, envelope_points: list[tuple[float, float]]) -> 
     if panel.curves:
         top = max(p["y"] for p in panel.points) * 1.15
         ax.set_ylim(0.0, top) if _limit_axes(panel.x, panel.y) == "xy" else ax.set_xlim(0.0, top)
-    ax.set_xlabel(panel.x)
-    ax.set_ylabel(panel.y)
+    ax.set_xlabel(axis_label(panel.x))
+    ax.set_ylabel(axis_label(panel.y))
     ax.set_title(f"{panel.sweep}, mu = {panel.mu:g}", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
@@ -208,6 +251,7 @@ def _distribution(name: str, rows: list[RunRow]) -> str | None:
     else:
         return None
     ax.set_title(name, fontsize=10)
+    ax.set_xlabel(kpi_label(name), fontsize=8)
     ax.set_ylabel("runs", fontsize=8)
     ax.tick_params(labelsize=7)
     return _svg(fig)
@@ -217,7 +261,9 @@ def _esc(value: Any) -> str:
     return html.escape(str(value))
 
 
-def _summary(campaign: Campaign, rows: list[RunRow], db: Path) -> str:
+def _summary(
+    campaign: Campaign, rows: list[RunRow], db: Path, store_provenance: list[dict] | None = None
+) -> str:
     counts = Counter(r.verdict for r in rows)
     total = None if campaign.envelope is not None else len(campaign.cases())
     items = [
@@ -228,11 +274,16 @@ def _summary(campaign: Campaign, rows: list[RunRow], db: Path) -> str:
         ("profile", campaign.profile),
         ("runs", f"{len(rows)}" + ("" if total is None else f" of {total}")),
         ("pass / fail / error", f"{counts['pass']} / {counts['fail']} / {counts['error']}"),
+        ("worse than braking", sum(worse_than_braking(r.kpis or {}) for r in rows)),
         ("run time (sum)", f"{sum(r.wall_time for r in rows):.1f} s"),
         ("FMU", ", ".join(sorted({str(r.fmu_hash)[:16] for r in rows}))),
         ("code version", ", ".join(sorted({r.code_version for r in rows}))),
         ("limits", ", ".join(f"{k} = {v:g}" for k, v in campaign.limits.__dict__.items())),
     ]
+    last = (store_provenance or [None])[-1]
+    if last is not None:
+        command = " ".join(last.get("command") or [])
+        items.append(("last run by", f"{command} ({last.get('created')}, {last.get('platform')})"))
     body = "".join(f"<tr><th>{_esc(k)}</th><td>{_esc(v)}</td></tr>" for k, v in items)
     return f"<table class='summary'>{body}</table>"
 
@@ -253,6 +304,46 @@ def _failures(rows: list[RunRow], db: Path) -> str:
         )
     head = "<tr><th>run</th><th>sweep</th><th>verdict</th><th>parameters</th><th>why</th>"
     return f"<table class='runs'>{head}<th>re-run with plots</th></tr>{''.join(lines)}</table>"
+
+
+def _against_braking(rows: list[RunRow], db: Path) -> str:
+    """Per sweep: runs with a braking reference, runs worse than braking, and those runs."""
+    per: dict[str, list[int]] = {}
+    worse: list[RunRow] = []
+    for r in rows:
+        kpis = r.kpis or {}
+        counts = per.setdefault(r.sweep, [0, 0, 0])
+        counts[0] += 1
+        if kpis.get("ref_brake") is not None:
+            counts[1] += 1
+        if worse_than_braking(kpis):
+            counts[2] += 1
+            worse.append(r)
+    if not any(c[1] for c in per.values()):
+        return "<p>No run carries a braking reference (ref_brake).</p>"
+    head = "<tr><th>sweep</th><th>runs</th><th>with ref_brake</th><th>worse than braking</th></tr>"
+    body = "".join(
+        f"<tr class='{'fail' if c[2] else 'pass'}'><td>{_esc(n)}</td><td>{c[0]}</td>"
+        f"<td>{c[1]}</td><td class='worse'>{c[2]}</td></tr>"
+        for n, c in per.items()
+    )
+    lines = []
+    for r in worse:
+        k, ref = r.kpis or {}, (r.kpis or {})["ref_brake"]
+        ref_text = f"hits at {ref['impact_speed']:.2f} m/s" if ref["collision"] else "avoids"
+        lines.append(
+            f"<tr class='fail'><td>{r.run_id}</td><td>{_esc(r.sweep)}</td>"
+            f"<td>{k['impact_speed']:.2f} m/s</td><td>{_esc(ref_text)} "
+            f"(from t = {ref['at']:.2f} s, {_esc(ref['basis'])})</td>"
+            f"<td><code>{_esc(f'mil campaign rerun {db} {r.run_id}')}</code></td></tr>"
+        )
+    runs = ""
+    if lines:
+        runs = (
+            "<table class='runs'><tr><th>run</th><th>sweep</th><th>impact</th>"
+            f"<th>full braking instead</th><th>re-run with plots</th></tr>{''.join(lines)}</table>"
+        )
+    return f"<table class='runs against-braking'>{head}{body}</table>{runs}"
 
 
 def _envelope_table(campaign: Campaign, rows: list[RunRow]) -> str:
@@ -300,14 +391,17 @@ def render(store: Store, x: str | None = None, y: str | None = None) -> str:
     return (
         "<!DOCTYPE html><html><head><meta charset='utf-8'>"
         f"<title>Campaign {_esc(campaign.name)}</title><style>{STYLE}</style></head><body>"
-        f"<h1>Campaign {_esc(campaign.name)}</h1>{_summary(campaign, rows, store.path)}"
+        f"<h1>Campaign {_esc(campaign.name)}</h1>"
+        f"{_summary(campaign, rows, store.path, store.provenance())}"
         f"<h2>Outcome maps</h2>{note}<div class='maps'>{maps}</div>"
         f"{env}<h2>KPI distributions</h2><div class='dists'>{dists}</div>"
+        f"<h2>Against full braking</h2>{_against_braking(rows, store.path)}"
         f"<h2>Failing runs</h2>{_failures(rows, store.path)}"
         f"<script type='application/json' id='outcome-maps'>{data}</script></body></html>"
     )
 
 
 def write_report(store: Store, out: Path, x: str | None = None, y: str | None = None) -> None:
+    """Render the report and write it to `out` (`mil campaign report` checks the path first)."""
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(render(store, x, y), encoding="utf-8")
