@@ -15,7 +15,7 @@ import math
 import re
 import tomllib
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +24,7 @@ import tomli_w
 from mil.errors import UserError
 from models.actors import (
     ACTOR_TYPES,
+    RULES,
     SHAPES,
     TRIGGER_KINDS,
     ActorEvent,
@@ -56,8 +57,12 @@ _TRIGGER_OPTIONS = (
     "strict",
     "delay",
     "rising",
+    "falling",
     "above",
     "started",
+    "actor",
+    "rule",
+    "value",
 )
 _SPEED_KINDS = ("ego_speed", "relative_speed", "own_speed")
 
@@ -94,6 +99,7 @@ class Scenario:
     scenery: tuple[Scenery, ...] = ()
     primary: str | None = None  # the actor `final_gap` and the driver's gap refer to
     plant: PlantSpec | None = None  # the user's own plant FMU ([plant]); None: the built-in one
+    variables: tuple[tuple[str, float], ...] = ()  # storyboard variables and their start values
     source: str = field(default="", compare=False)
 
     def actor(self, name: str) -> ActorSpec:
@@ -268,6 +274,7 @@ class _Checker:
 
     def __init__(self, where: str) -> None:
         self.where = where
+        self.variables: dict[str, float] = {}
 
     def fail(self, key: str, reason: str) -> UserError:
         return UserError(f"{self.where}: {key}: {reason}" if key else f"{self.where}: {reason}")
@@ -407,18 +414,28 @@ class _Checker:
         opts: dict[str, Any] = {
             "strict": self.boolean(tbl, "strict", key, False),
             "rising": self.boolean(tbl, "rising", key, False),
+            "falling": self.boolean(tbl, "falling", key, False),
             "delay": self.number(tbl, "delay", key, 0.0, lo=0.0),
             "above": self.boolean(tbl, "above", key, False),
         }
-        if opts["above"] and given[0] in ("time", "after"):
+        if opts["above"] and given[0] in ("time", "after", "standstill", "variable"):
             raise self.fail(f"{key}.above", f"does not apply to {given[0]} triggers")
+        if given[0] != "variable":
+            for k in ("rule", "value"):
+                if k in tbl:
+                    raise self.fail(f"{key}.{k}", "applies to variable triggers only")
+        if given[0] == "variable":
+            return self._variable(tbl, key, opts)
         if given[0] == "after":
             after = tbl["after"]
             if isinstance(after, bool) or not isinstance(after, int) or after < 0:
                 raise self.fail(f"{key}.after", "expected the index of another event of this actor")
-            return Trigger(after=after, started=self.boolean(tbl, "started", key, False), **opts)
-        if "started" in tbl:
-            raise self.fail(f"{key}.started", "applies to after triggers only")
+            actor = self.string(tbl, "actor", key, None)
+            started = self.boolean(tbl, "started", key, False)
+            return Trigger(after=after, started=started, actor=actor, **opts)
+        for k in ("started", "actor"):
+            if k in tbl:
+                raise self.fail(f"{key}.{k}", "applies to after triggers only")
         if given[0] != "distance":
             for k in ("point", "ego_offset", "along"):
                 if k in tbl:
@@ -439,9 +456,32 @@ class _Checker:
             value = self.number(tbl, given[0], key, lo=-70.0, hi=70.0)
         elif given[0] in _SPEED_KINDS:
             value = self.number(tbl, given[0], key, lo=0.0, hi=70.0)
+        elif given[0] == "own_accel":
+            value = self.number(tbl, given[0], key, lo=-15.0, hi=15.0)
+        elif given[0] in ("standstill", "travelled"):
+            value = self.number(tbl, given[0], key, lo=0.0)
         else:
             value = self.number(tbl, given[0], key, lo=0.0, lo_open=True)
         return Trigger(**{given[0]: value}, **opts)
+
+    def _variable(self, tbl: dict[str, Any], key: str, opts: dict[str, Any]) -> Trigger:
+        name = self.string(tbl, "variable", key)
+        if name not in self.variables:
+            known = ", ".join(self.variables) or "none"
+            raise self.fail(f"{key}.variable", f"no variable {name!r} (declared: {known})")
+        rule = self.string(tbl, "rule", key, "equalTo")
+        if rule not in RULES:
+            raise self.fail(f"{key}.rule", f"must be one of {', '.join(RULES)}, got {rule!r}")
+        if opts.pop("strict"):
+            raise self.fail(f"{key}.strict", "does not apply to variable triggers (give rule)")
+        opts.pop("above")
+        return Trigger(
+            variable=name,
+            var_rule=rule,
+            var_value=self.number(tbl, "value", key),
+            var_initial=self.variables[name],
+            **opts,
+        )
 
 
 def _kind(v: Any) -> str:
@@ -477,6 +517,7 @@ def scenario_from_dict(
             "driver",
             "scenery",
             "plant",
+            "variables",
         ],
     )
     c.integer(top, "format", "", FORMAT, FORMAT, FORMAT)
@@ -489,7 +530,14 @@ def scenario_from_dict(
     if "ego" not in top:
         raise c.fail("ego", "missing (required table [ego] with at least speed)")
     ego = _ego(c, top["ego"], road, base)
-    actors = _actors(c, top, duration, road)
+    variables = top.get("variables", {})
+    if not isinstance(variables, dict):
+        raise c.fail("variables", f"expected a table of numbers, got {_kind(variables)}")
+    for var in variables:
+        if not _NAME.match(var):
+            raise c.fail(f"variables.{var}", "must be a letter then letters, digits, - or _")
+        c.variables[var] = c.number(variables, var, "variables")
+    actors = _watch(c, _actors(c, top, duration, road))
     _check_clear_of_ego(c, ego, actors)
     primary = c.string(top, "primary", "", None)
     if primary is not None and primary not in {a.name for a in actors}:
@@ -506,6 +554,7 @@ def scenario_from_dict(
         scenery=_scenery(c, top),
         primary=primary,
         plant=parse_plant_table(top["plant"], where, base) if "plant" in top else None,
+        variables=tuple(c.variables.items()),
         source=where,
     )
 
@@ -609,6 +658,8 @@ def _actors(
             events.append(_event(c, e, f"{path}.event.{j}", duration, start_gap))
         for j, e in enumerate(events):
             for leaf in e.when.leaves():
+                if leaf.actor is not None:
+                    continue  # another actor's event: checked once every actor is read
                 if leaf.after is not None and (leaf.after >= len(events) or leaf.after == j):
                     raise c.fail(
                         f"{path}.event.{j}.when.after",
@@ -646,14 +697,15 @@ _LATERAL = ["lateral_shape", "lateral_duration", "lateral_distance", "lateral_ac
 
 def _event(c: _Checker, value: Any, path: str, duration: float, start_gap: float) -> ActorEvent:
     actions = ["accel", "speed", "heading", "lateral_speed", "y", "sync", "path", "keep"]
-    extra = ["path_times", "relative_to", "factor"]
+    actions.append("variable")
+    extra = ["path_times", "relative_to", "factor", "continuous"]
     tbl = c.table(value, path, ["when", *actions, *_SHAPED, *_LATERAL, *extra])
     if "when" not in tbl:
         raise c.fail(f"{path}.when", "missing (required), for example when = { time = 2.0 }")
     when = c.trigger(tbl["when"], f"{path}.when", ego_kinds=True)
     if when.time is not None and when.time > duration:
         raise c.fail(f"{path}.when.time", f"{when.time:g} s is after the end ({duration:g} s)")
-    if when.gap is not None and when.gap >= start_gap:
+    if when.gap is not None and not when.above and when.gap >= start_gap:
         raise c.fail(
             f"{path}.when.gap",
             f"{when.gap:g} m is not less than the actor's gap at the start ({start_gap:g} m), "
@@ -669,6 +721,11 @@ def _event(c: _Checker, value: Any, path: str, duration: float, start_gap: float
     factor = c.boolean(tbl, "factor", path, False)
     if factor and relative is None:
         raise c.fail(f"{path}.factor", "applies with relative_to only")
+    continuous = c.boolean(tbl, "continuous", path, False)
+    if continuous and (relative != "ego" or any(k in tbl for k in ("accel", *_SHAPED))):
+        raise c.fail(
+            f"{path}.continuous", 'applies with relative_to = "ego" and a speed set at once'
+        )
     lo_speed = 0.0 if relative is None or factor else -70.0
     return ActorEvent(
         when=when,
@@ -683,7 +740,66 @@ def _event(c: _Checker, value: Any, path: str, duration: float, start_gap: float
         keep=_keep(c, tbl["keep"], f"{path}.keep") if "keep" in tbl else None,
         relative_to=relative,
         factor=factor,
+        continuous=continuous,
+        **(_variable_action(c, tbl["variable"], f"{path}.variable") if "variable" in tbl else {}),
     )
+
+
+def _variable_action(c: _Checker, value: Any, path: str) -> dict[str, Any]:
+    """`variable = { name = "X", set = V }` (or `add`, `multiply`): a storyboard variable."""
+    tbl = c.table(value, path, ["name", "set", "add", "multiply"])
+    name = c.string(tbl, "name", path)
+    if name not in c.variables:
+        known = ", ".join(c.variables) or "none"
+        raise c.fail(f"{path}.name", f"no variable {name!r} (declared: {known})")
+    key = _one_of(c, tbl, ["set", "add", "multiply"], path, "change")
+    attr = {"set": "set_to", "add": "add", "multiply": "multiply"}[key]
+    return {"variable": name, attr: c.number(tbl, key, path)}
+
+
+def _watch(c: _Checker, actors: tuple[ActorSpec, ...]) -> tuple[ActorSpec, ...]:
+    """Each actor with the actors its triggers read (another's event, or a variable it changes)
+    as `watched`; an actor cannot watch itself through others."""
+    setters: dict[str, set[str]] = {}
+    for a in actors:
+        for e in a.events:
+            if e.variable is not None:
+                setters.setdefault(e.variable, set()).add(a.name)
+    by_name = {a.name: a for a in actors}
+    deps: dict[str, list[str]] = {}
+    for a in actors:
+        need: set[str] = set()
+        for j, e in enumerate(a.events):
+            for leaf in e.when.leaves():
+                if leaf.actor is not None:
+                    other = by_name.get(leaf.actor)
+                    key = f"actor.{a.name}.event.{j}.when.actor"
+                    if other is None or other is a:
+                        raise c.fail(key, f"{leaf.actor!r} is not another actor")
+                    if leaf.after >= len(other.events):  # type: ignore[operator]
+                        raise c.fail(
+                            key.replace(".actor", ".after"),
+                            f"{leaf.after} is not an event of {other.name} "
+                            f"(0..{len(other.events) - 1})",
+                        )
+                    need.add(other.name)
+                if leaf.variable is not None:
+                    need |= setters.get(leaf.variable, set())
+        deps[a.name] = sorted(need - {a.name}, key=[x.name for x in actors].index)
+    built: dict[str, ActorSpec] = {}
+
+    def build(name: str, chain: tuple[str, ...]) -> ActorSpec:
+        if name in chain:
+            raise c.fail(
+                f"actor.{name}",
+                f"its triggers read themselves through {' -> '.join((*chain, name))}",
+            )
+        if name not in built:
+            watched = tuple(build(d, (*chain, name)) for d in deps[name])
+            built[name] = replace(by_name[name], watched=watched)
+        return built[name]
+
+    return tuple(build(a.name, ()) for a in actors)
 
 
 def _keep(c: _Checker, value: Any, path: str) -> Keep:
@@ -832,8 +948,12 @@ def _trigger_dict(t: Trigger) -> dict[str, Any]:
             out["point"] = list(t.point)
         out |= {"ego_offset": t.ego_offset, "along": t.along}
     out |= {
-        k: getattr(t, k) for k in ("strict", "rising", "delay", "above", "started") if getattr(t, k)
+        k: getattr(t, k)
+        for k in ("strict", "rising", "falling", "delay", "above", "started", "actor")
+        if getattr(t, k)
     }
+    if t.variable is not None:
+        out |= {"rule": t.var_rule, "value": t.var_value}
     return out
 
 
@@ -846,6 +966,8 @@ def _event_dict(e: ActorEvent) -> dict[str, Any]:
         d["relative_to"] = e.relative_to
         if e.factor:
             d["factor"] = True
+        if e.continuous:
+            d["continuous"] = True
     if e.keep is not None:
         k = e.keep
         d["keep"] = _drop_none(
@@ -857,6 +979,13 @@ def _event_dict(e: ActorEvent) -> dict[str, Any]:
                 "continuous": k.continuous,
             }
         )
+    if e.variable is not None:
+        change = next(
+            (k, v)
+            for k, v in (("set", e.set_to), ("add", e.add), ("multiply", e.multiply))
+            if v is not None
+        )
+        d["variable"] = {"name": e.variable, change[0]: change[1]}
     if e.path is not None:
         d["path"] = [list(p) for p in e.path.points]
         if e.path.times is not None:
@@ -898,6 +1027,8 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
     if s.primary is not None:
         doc["primary"] = s.primary
     doc["road"] = road
+    if s.variables:
+        doc["variables"] = dict(s.variables)
     doc["ego"] = {"speed": s.ego.speed, "vehicle": s.ego.vehicle, "y": s.ego.y}
     doc["sensor"] = {
         "range": s.sensor.range,

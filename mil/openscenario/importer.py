@@ -48,6 +48,7 @@ _CONDITIONS = (
     "SimulationTimeCondition",
     "ParameterCondition",
     "StoryboardElementStateCondition",
+    "VariableCondition",
     "RelativeDistanceCondition",
     "DistanceCondition",
     "TimeHeadwayCondition",
@@ -55,7 +56,20 @@ _CONDITIONS = (
     "ReachPositionCondition",
     "SpeedCondition",
     "RelativeSpeedCondition",
+    "StandStillCondition",
+    "TraveledDistanceCondition",
+    "AccelerationCondition",
+    "CollisionCondition",
 )
+_VALUE_CONDITIONS = 4  # the first four are by value
+_OWN = {  # conditions on the actor the event moves: the bench trigger kind
+    "StandStillCondition": "standstill",
+    "TraveledDistanceCondition": "travelled",
+    "AccelerationCondition": "own_accel",
+}
+_EDGES = {"none": {}, "rising": {"rising": True}, "falling": {"falling": True}}
+_EDGES["risingOrFalling"] = {"rising": True, "falling": True}
+_VARIABLE_TYPES = ("double", "integer", "unsignedInt", "unsignedShort", "boolean")
 # rule: (above, strict) of the bench trigger
 _COMPARE = {
     "lessThan": (False, True),
@@ -74,6 +88,7 @@ class _StateRef:
     name: str
     el: etree._Element
     started: bool
+    kind: str = "event"  # event, action (or act: mapped to a time when read)
 
 
 @dataclass
@@ -152,11 +167,9 @@ class _Import:
             if el is not None:
                 hint = f"; run it with `{what} {path}`" if what else "; reference its entries"
                 raise refuse(el, f"a {tag} file, not a scenario{hint}")
-        variables = self.root.find("VariableDeclarations")
-        if variables is not None and children(variables):
-            raise refuse(variables, "variables are not supported yet (declare parameters)")
         self.params = declare(self.root, values, path)
         self.r = Reader(self.params)
+        self.variables = self._variables()
         self.catalogs = Catalogs(self.root, path.parent, self.r)
         self.road = self._road()
         self.entities: dict[str, Entity] = {}
@@ -165,6 +178,24 @@ class _Import:
         self.friction: float | None = None
         self.ego_name = ego
         self.named: dict[tuple[str, str | None], list[dict[str, Any]]] = {}
+        self.acts: dict[str, tuple[float, bool]] = {}  # act name: its start (time, strict)
+        self.travelled: list[tuple[str, etree._Element]] = []  # TraveledDistanceConditions
+        self.routes: set[str | None] = set()  # events and actions that only assign a route
+
+    def _variables(self) -> dict[str, float]:
+        """The VariableDeclarations: numeric (and boolean, as 1 or 0) start values."""
+        out: dict[str, float] = {}
+        for d in self.root.findall("VariableDeclarations/VariableDeclaration"):
+            name, kind = self.r.string(d, "name"), self.r.string(d, "variableType")
+            if kind not in _VARIABLE_TYPES:
+                raise refuse(
+                    d, f"variableType {kind!r} is not supported ({', '.join(_VARIABLE_TYPES)})"
+                )
+            try:
+                out[name] = float(convert(kind, self.r.raw(d, "value")))
+            except ValueError as exc:
+                raise refuse(d, f"variable {name}: {exc}") from None
+        return out
 
     # ---- top level
     def document(self) -> dict[str, Any]:
@@ -179,6 +210,8 @@ class _Import:
             if tag.tag not in ("Init", "Story", "StopTrigger"):
                 raise refuse(tag, "not supported in a Storyboard")
         duration = self.duration = self._duration(board.find("StopTrigger"), board)
+        for act in board.findall("Story/Act"):
+            self.acts[self.r.string(act, "name")] = self._act_start(act.find("StartTrigger"))
         for story in board.findall("Story"):
             self._story(story)
         header = self.root.find("FileHeader")
@@ -195,6 +228,23 @@ class _Import:
         }
         if self.friction is not None:
             doc["road"]["friction"] = self.friction
+        if self.variables:
+            doc["variables"] = dict(self.variables)
+        finals: dict[str, list[dict[str, Any]]] = {}
+        for e in self.entities.values():
+            lateral = self.init_lateral.get(e.name, {})
+            finals[e.name] = list(self.events.get(e.name, []))
+            if "end" in lateral:
+                finals[e.name].insert(0, lateral["end"])
+        for name, el in self.travelled:
+            if name in self.init_lateral or any("y" in ev for ev in finals[name]):
+                raise refuse(
+                    el,
+                    f"{name} also moves sideways: the bench counts the distance "
+                    "travelled along the heading only",
+                )
+        for name, events in finals.items():
+            self._resolve(name, events, finals)
         actors, scenery = [], []
         for e in self.entities.values():
             if e is ego:
@@ -228,10 +278,7 @@ class _Import:
             }
             lateral = self.init_lateral.get(e.name, {})
             a.update({k: v for k, v in lateral.items() if k != "end"})
-            events = list(self.events.get(e.name, []))
-            if "end" in lateral:
-                events.insert(0, lateral["end"])
-            self._resolve(e.name, events)
+            events = finals[e.name]
             if events:
                 a["event"] = events
             _apply_properties(a, e)
@@ -356,9 +403,15 @@ class _Import:
             "RelativeObjectPosition",
             "LanePosition",
             "RelativeLanePosition",
+            "RoutePosition",
+            "TrajectoryPosition",
         )
         p = only_child(el, kinds, "position")
         r = self.r
+        if p.tag == "RoutePosition":
+            return self._route_position(p)
+        if p.tag == "TrajectoryPosition":
+            return self._trajectory_position(p)
         if p.tag == "WorldPosition":
             for k in ("p", "r"):
                 if r.number(p, k, 0.0) != 0.0:
@@ -391,6 +444,78 @@ class _Import:
             target.centre + r.number(p, "offset", 0.0),
             self._orientation(p, 0.0),
         )
+
+    def _entry(self, holder: etree._Element, tag: str) -> tuple[etree._Element, Reader]:
+        """The one inline `tag` or CatalogReference to one in `holder`."""
+        found = [c for c in children(holder) if c.tag in (tag, "CatalogReference")]
+        if len(found) != 1:
+            raise refuse(holder, f"expected one {tag} or CatalogReference")
+        if found[0].tag == tag:
+            return found[0], self.r
+        entry, reader = self.catalogs.entry(found[0], self.r)
+        if entry.tag != tag:
+            raise refuse(entry, f"a {entry.tag} entry is not a {tag}")
+        return entry, reader
+
+    def _route(self, holder: etree._Element) -> list[tuple[float, float, float]]:
+        """A route's waypoints (world x, y, heading) along the straight road, in order."""
+        route, reader = self._entry(holder, "Route")
+        saved, self.r = self.r, reader
+        try:
+            if self.r.boolean(route, "closed", False):
+                raise refuse(route, "closed routes are not supported")
+            points = [self._position(child(w, "Position")) for w in route.findall("Waypoint")]  # type: ignore[arg-type]
+        finally:
+            self.r = saved
+        if len(points) < 2:
+            raise refuse(route, "a route needs at least two waypoints")
+        if any(b[0] <= a[0] for a, b in zip(points, points[1:], strict=False)):
+            raise refuse(route, "waypoints must follow the road forwards (increasing s)")
+        return points
+
+    def _route_position(self, p: etree._Element) -> tuple[float, float, float]:
+        """A RoutePosition on the straight road: the route runs along x from its first
+        waypoint, so its path s is a road x; lanes and t are the road's."""
+        points = self._route(child(p, "RouteRef"))  # type: ignore[arg-type]
+        inner = only_child(
+            child(p, "InRoutePosition"),  # type: ignore[arg-type]
+            ["FromCurrentEntity", "FromRoadCoordinates", "FromLaneCoordinates"],
+            "in-route position",
+        )
+        r = self.r
+        if inner.tag == "FromCurrentEntity":
+            x, y, h = self._placed(inner, r.string(inner, "entityRef"))
+            return x, y, self._orientation(p, h)
+        x = points[0][0] + r.number(inner, "pathS")
+        if inner.tag == "FromRoadCoordinates":
+            return x, self.road.y0 + r.number(inner, "t"), self._orientation(p, 0.0)
+        lane = self._lane(inner, int(r.number(inner, "laneId")))
+        return x, lane.centre + r.number(inner, "laneOffset", 0.0), self._orientation(p, 0.0)
+
+    def _trajectory_position(self, p: etree._Element) -> tuple[float, float, float]:
+        """A TrajectoryPosition on a polyline: the point at arc length s, t to its left."""
+        holder = child(p, "TrajectoryRef")
+        traj, reader = self._entry(holder, "Trajectory")  # type: ignore[arg-type]
+        saved, self.r = self.r, reader
+        try:
+            shape = only_child(child(traj, "Shape"), ["Polyline"], "trajectory shape")  # type: ignore[arg-type]
+            pts = [self._position(child(v, "Position"))[:2] for v in shape.findall("Vertex")]  # type: ignore[arg-type]
+        finally:
+            self.r = saved
+        if len(pts) < 2:
+            raise refuse(shape, "a polyline needs at least two vertices")
+        s_left, t = self.r.number(p, "s"), self.r.number(p, "t", 0.0)
+        for (x0, y0), (x1, y1) in zip(pts, pts[1:], strict=False):
+            seg = math.hypot(x1 - x0, y1 - y0)
+            if s_left <= seg or (x1, y1) == pts[-1]:
+                if s_left > seg:
+                    raise refuse(p, f"s is past the trajectory's end ({self.r.number(p, 's'):g} m)")
+                u = s_left / seg if seg else 0.0
+                h = math.atan2(y1 - y0, x1 - x0)
+                x, y = x0 + u * (x1 - x0), y0 + u * (y1 - y0)
+                return x - t * math.sin(h), y + t * math.cos(h), self._orientation(p, h)
+            s_left -= seg
+        raise AssertionError("unreachable")
 
     def _lane(self, el: etree._Element, lane_id: int) -> Any:
         try:
@@ -507,7 +632,7 @@ class _Import:
             act_stop = act.find("StopTrigger")
             if act_stop is not None and act_stop.find("ConditionGroup") is not None:
                 raise refuse(act_stop, "an Act's StopTrigger is not supported")
-            start = self._act_start(act.find("StartTrigger"))
+            start = self.acts[self.r.string(act, "name")]
             for group in children(act):
                 if group.tag == "ManeuverGroup":
                     self._group(group, start)
@@ -527,7 +652,7 @@ class _Import:
                 f"rule {rule!r}: an act starts once the time is reached "
                 "(greaterThan, greaterOrEqual)",
             )
-        if conds[0].get("conditionEdge") not in ("none", "rising", None):
+        if self.r.string(conds[0], "conditionEdge", "none") not in ("none", "rising"):
             raise refuse(conds[0], "an act starts on a condition edge none or rising")
         delay = self.r.number(conds[0], "delay", 0.0)  # the act starts that much later
         return self.r.number(stc, "value") + delay, _ABOVE[rule]
@@ -560,7 +685,13 @@ class _Import:
                     "priority skip is not supported (an event starts whenever "
                     "its trigger holds; a later one takes over the motion it changes)",
                 )
-            for name in names:
+            actions = [
+                (a, only_child(a, ["PrivateAction", "GlobalAction"], "action"))
+                for a in event.findall("Action")
+            ]
+            private = [(a, b) for a, b in actions if b.tag == "PrivateAction"]
+            movers = names if private else []
+            for name in movers:
                 if name == self.ego_name:
                     raise refuse(
                         event, f"an action on the ego {name}: the bench's controller drives it"
@@ -568,26 +699,92 @@ class _Import:
                 if name not in self.entities:
                     raise refuse(event, f"no entity {name!r}")
                 when = self._trigger(child(event, "StartTrigger"), self.entities[name], start)
-                for action in event.findall("Action"):
-                    body = only_child(action, ["PrivateAction", "GlobalAction"], "action")
-                    if body.tag == "GlobalAction":
-                        self._global(body, init=False)
-                    change = self._private(body, self.entities[name])
-                    # an event timed past the StopTrigger can never fire: it is left out
-                    if when is not None and _may_fire(when, self.duration):
-                        bench = {"when": when, **change}
-                        self.events.setdefault(name, []).append(bench)
-                        self.named.setdefault((name, event.get("name")), []).append(bench)
-                        self.named[(name, action.get("name"))] = [bench]
+                for action, body in private:
+                    self._add(name, event, action, when, self._private(body, self.entities[name]))
+            changes = [(a, self._global_event(b)) for a, b in actions if b.tag == "GlobalAction"]
+            if changes:
+                host = self._host(names, event)
+                when = self._trigger(child(event, "StartTrigger"), self.entities[host], start)
+                for action, change in changes:
+                    self._add(host, event, action, when, change)
         finally:
             self.r = saved
+
+    def _add(
+        self,
+        name: str,
+        event: etree._Element,
+        action: etree._Element,
+        when: dict[str, Any] | None,
+        change: dict[str, Any],
+    ) -> None:
+        """One bench event of `name`; an event timed past the StopTrigger can never fire: it
+        is left out."""
+        if change == {"route": True}:  # a route along the actor's lane changes nothing
+            self.routes |= {event.get("name"), action.get("name")}
+            return
+        if when is None or not _may_fire(when, self.duration):
+            return
+        bench = {"when": when, **change}
+        self.events.setdefault(name, []).append(bench)
+        self.named.setdefault((name, event.get("name")), []).append(bench)
+        self.named[(name, action.get("name"))] = [bench]
+
+    def _host(self, names: list[str], event: etree._Element) -> str:
+        """The actor whose bench events carry a global action: the first road user other than
+        the ego that its StartTrigger names (its conditions read that one), else the maneuver
+        group's first, else the file's first."""
+        movable = [
+            n for n, e in self.entities.items() if n != self.ego_name and e.kind != "scenery"
+        ]
+        trig = event.find("StartTrigger")
+        named = (
+            []
+            if trig is None
+            else [
+                self.r.string(x, "entityRef") for x in trig.iter() if x.get("entityRef") is not None
+            ]
+        )
+        candidates = [n for n in (*named, *names) if n in movable]
+        host = candidates[0] if candidates else (movable[0] if movable else None)
+        if host is None:
+            raise refuse(event, "a global action needs a road user other than the ego to run on")
+        return host
+
+    def _global_event(self, body: etree._Element) -> dict[str, Any]:
+        """A global action of an event: a VariableAction (an environment change is refused)."""
+        act = only_child(body, ["VariableAction", "EnvironmentAction"], "global action")
+        if act.tag == "EnvironmentAction":
+            self._global(body, init=False)
+        name = self.r.string(act, "variableRef")
+        if name not in self.variables:
+            known = ", ".join(self.variables) or "none"
+            raise refuse(act, f"no variable {name!r} (declared: {known})")
+        how = only_child(act, ["SetAction", "ModifyAction"], "variable action")
+        if how.tag == "SetAction":
+            return {"variable": {"name": name, "set": self._variable_value(how, name)}}
+        rule = only_child(child(how, "Rule"), ["AddValue", "MultiplyByValue"], "modify rule")  # type: ignore[arg-type]
+        key = "add" if rule.tag == "AddValue" else "multiply"
+        return {"variable": {"name": name, key: self.r.number(rule, "value")}}
+
+    def _variable_value(self, el: etree._Element, name: str) -> float:
+        """A variable's value attribute (true/false for a boolean one) as a number."""
+        text = self.r.raw(el, "value")
+        if str(text) in ("true", "false") or isinstance(text, bool):
+            return 1.0 if str(text).lower() == "true" else 0.0
+        try:
+            return float(text)
+        except ValueError:
+            raise refuse(el, f"value {text!r} of variable {name} is not a number") from None
 
     def _private(self, pa: etree._Element, e: Entity) -> dict[str, Any]:
         act = only_child(pa, _PRIVATE[:4], "private action")
         if act.tag == "RoutingAction":
-            return self._trajectory(
-                only_child(act, ["FollowTrajectoryAction"], "routing action"), e
-            )
+            kinds = ["FollowTrajectoryAction", "AssignRouteAction", "AcquirePositionAction"]
+            routing = only_child(act, kinds, "routing action")
+            if routing.tag == "FollowTrajectoryAction":
+                return self._trajectory(routing, e)
+            return self._along_lane(routing, e)
         if act.tag == "LongitudinalAction":
             speed = only_child(
                 act, ["SpeedAction", "LongitudinalDistanceAction"], "longitudinal action"
@@ -604,6 +801,28 @@ class _Import:
         return {"sync": self._sync(act, e)}
 
     # ---- actions
+    def _along_lane(self, act: etree._Element, e: Entity) -> dict[str, Any]:
+        """An AssignRouteAction or AcquirePositionAction that keeps the actor on its lane, ahead
+        of it, along the straight road: the motion it already has (a bench event that changes
+        nothing). Across lanes the route leaves where to change lanes to the simulator."""
+        if e.pose is None or e.pose[2] != 0.0:
+            raise refuse(act, f"{e.name} must head along the road (heading 0) to follow a route")
+        if act.tag == "AssignRouteAction":
+            points = self._route(act)
+        else:
+            points = [self._position(child(act, "Position"))]  # type: ignore[arg-type]
+        lane = self.road.lane_at(e.pose[1])
+        for _, y, _ in points:
+            if lane is None or self.road.lane_at(y) != lane:
+                raise refuse(
+                    act,
+                    f"a route off {e.name}'s lane: where it changes lanes is up to the "
+                    "simulator (give a LaneChangeAction)",
+                )
+        if points[-1][0] <= e.pose[0]:
+            raise refuse(act, f"the route ends behind {e.name}'s start (it cannot turn back)")
+        return {"route": True}
+
     def _relative_target(self, speed: etree._Element, e: Entity) -> dict[str, Any] | None:
         """A RelativeTargetSpeed after the Init: a change (or factor) of the ego's or its own
         speed, taken when the event fires; None for an absolute target."""
@@ -616,8 +835,15 @@ class _Import:
                 target,
                 f"entityRef {ref!r}: speeds relative to the ego or the actor itself are supported",
             )
-        if self.r.boolean(target, "continuous", False):
-            raise refuse(target, "a continuous relative speed is not supported")
+        continuous = self.r.boolean(target, "continuous", False)
+        if continuous:
+            shape = self.r.string(child(speed, "SpeedActionDynamics"), "dynamicsShape")  # type: ignore[arg-type]
+            if ref != self.ego_name or shape != "step":
+                raise refuse(
+                    target,
+                    "a continuous relative speed follows the ego's speed with a step "
+                    "(a transition towards a moving target is the simulator's choice)",
+                )
         kind = self.r.string(target, "speedTargetValueType", "delta")
         if kind not in ("delta", "factor"):
             raise refuse(target, f"speedTargetValueType {kind!r} is not supported")
@@ -627,6 +853,8 @@ class _Import:
         }
         if kind == "factor":
             out["factor"] = True
+        if continuous:
+            out["continuous"] = True
         return out
 
     def _keep(self, act: etree._Element, e: Entity) -> dict[str, Any]:
@@ -875,25 +1103,42 @@ class _Import:
     def _condition(self, cond: etree._Element, e: Entity) -> dict[str, Any] | None:
         r = self.r
         edge = r.string(cond, "conditionEdge")
-        if edge not in ("none", "rising"):
-            raise refuse(cond, f"conditionEdge {edge!r} is not supported (none, rising)")
-        opts: dict[str, Any] = {}
-        if edge == "rising":
-            opts["rising"] = True
+        if edge not in _EDGES:
+            raise refuse(cond, f"conditionEdge {edge!r} is not supported ({', '.join(_EDGES)})")
+        opts: dict[str, Any] = dict(_EDGES[edge])
         delay = r.number(cond, "delay", 0.0)
         if delay:
             opts["delay"] = delay
         by = only_child(cond, ["ByValueCondition", "ByEntityCondition"], "condition")
         if by.tag == "ByValueCondition":
-            c = only_child(by, _CONDITIONS[:3], "value condition")
+            c = only_child(by, _CONDITIONS[:_VALUE_CONDITIONS], "value condition")
             if c.tag == "ParameterCondition":
                 return {"time": 0.0, **opts} if self._parameter_holds(c) else None
             if c.tag == "StoryboardElementStateCondition":
-                return {"after": self._state_ref(c), **opts}
+                return self._state_condition(c, opts)
+            if c.tag == "VariableCondition":
+                name = r.string(c, "variableRef")
+                if name not in self.variables:
+                    known = ", ".join(self.variables) or "none"
+                    raise refuse(c, f"no variable {name!r} (declared: {known})")
+                value = self._variable_value(c, name)
+                return {"variable": name, "rule": r.string(c, "rule"), "value": value, **opts}
             rule = self._rule(c, _ABOVE)
             return {"time": r.number(c, "value"), **({"strict": True} if rule else {}), **opts}
         refs = [r.string(x, "entityRef") for x in by.findall("TriggeringEntities/EntityRef")]
-        c = only_child(child(by, "EntityCondition"), _CONDITIONS[3:], "entity condition")  # type: ignore
+        c = only_child(
+            child(by, "EntityCondition"),  # type: ignore[arg-type]
+            _CONDITIONS[_VALUE_CONDITIONS:],
+            "entity condition",
+        )
+        if c.tag == "CollisionCondition":
+            raise refuse(
+                c,
+                "a collision cannot start an event: a run ends at the first contact "
+                "(it belongs in the StopTrigger)",
+            )
+        if c.tag in _OWN:
+            return self._own(c, refs, e, opts)
         if c.tag == "ReachPositionCondition":
             opts["strict"] = True  # within the tolerance
         else:
@@ -958,13 +1203,51 @@ class _Import:
         key = "headway" if c.tag == "TimeHeadwayCondition" else "ttc"
         return {key: value, **opts}
 
-    def _state_ref(self, c: etree._Element) -> _StateRef:
-        kind = self.r.string(c, "storyboardElementType")
-        if kind not in ("event", "action"):
+    def _own(
+        self, c: etree._Element, refs: list[str], e: Entity, opts: dict[str, Any]
+    ) -> dict[str, Any]:
+        """A StandStill, TraveledDistance or Acceleration condition of the actor itself."""
+        if refs != [e.name]:
             raise refuse(
                 c,
-                f"storyboardElementType {kind!r}: only events and actions of the "
-                "same actor are supported",
+                f"the triggering entity must be the actor the event moves ({e.name}) alone, "
+                f"got {', '.join(refs) or 'none'} (the bench does not read this of the ego)",
+            )
+        kind = _OWN[c.tag]
+        if c.tag == "StandStillCondition":
+            return {kind: self.r.number(c, "duration"), **opts}
+        if c.tag == "TraveledDistanceCondition":
+            self.travelled.append((e.name, c))
+            return {kind: self.r.number(c, "value"), "above": True, **opts}  # at least
+        above, strict = _COMPARE[self._rule(c, _COMPARE, key=True)]
+        if c.get("direction") is not None:
+            raise refuse(c, "an acceleration in a direction is not supported (along the path)")
+        flags = {k: True for k, v in (("above", above), ("strict", strict)) if v}
+        return {kind: self.r.number(c, "value"), **opts, **flags}
+
+    def _state_condition(self, c: etree._Element, opts: dict[str, Any]) -> dict[str, Any]:
+        """An event's or action's state (resolved once every event is mapped), or an act's
+        start: the time it starts at."""
+        ref = self._state_ref(c)
+        if ref.kind != "act":
+            return {"after": ref, **opts}
+        if not ref.started:
+            raise refuse(
+                c,
+                "an act's end is not supported (its start: startTransition, runningState)",
+            )
+        start = self.acts.get(ref.name)
+        if start is None:
+            raise refuse(c, f"no act {ref.name!r}")
+        t0, strict = start
+        return {"time": t0, **({"strict": True} if strict else {}), **opts}
+
+    def _state_ref(self, c: etree._Element) -> _StateRef:
+        kind = self.r.string(c, "storyboardElementType")
+        if kind not in ("event", "action", "act"):
+            raise refuse(
+                c,
+                f"storyboardElementType {kind!r}: only acts, events and actions are supported",
             )
         state = self.r.string(c, "state")
         states = {
@@ -975,26 +1258,43 @@ class _Import:
         }
         if state not in states:
             raise refuse(c, f"state {state!r} is not supported ({', '.join(states)})")
-        return _StateRef(self.r.string(c, "storyboardElementRef"), c, states[state])
+        return _StateRef(self.r.string(c, "storyboardElementRef"), c, states[state], kind)
 
-    def _resolve(self, actor: str, events: list[dict[str, Any]]) -> None:
-        """Turn state references into the index of the same actor's bench event."""
+    def _resolve(
+        self, actor: str, events: list[dict[str, Any]], finals: dict[str, list[dict[str, Any]]]
+    ) -> None:
+        """Turn state references into the index of a bench event: of the same actor, or
+        (`actor`) of the one actor that has an event or action of that name."""
         for ev in events:
             groups = ev["when"]["any"] if "any" in ev["when"] else [[ev["when"]]]
             for leaf in (leaf for g in groups for leaf in g):
                 ref = leaf.get("after")
                 if not isinstance(ref, _StateRef):
                     continue
-                targets = self.named.get((actor, ref.name))
-                if targets is None:
+                owner, targets = actor, self.named.get((actor, ref.name))
+                if targets is None and ref.name in self.routes:
                     raise refuse(
                         ref.el,
-                        f"no event or action {ref.name!r} of {actor} that can "
-                        "start (a state condition refers to the same actor's events)",
+                        f"{ref.name!r} only assigns a route (no bench event: on a straight "
+                        "road it changes nothing), so it has no states to read",
                     )
+                if targets is None:
+                    owners = sorted({a for a, n in self.named if n == ref.name})
+                    if not owners:
+                        raise refuse(
+                            ref.el, f"no event or action {ref.name!r} of a road user that can start"
+                        )
+                    if len(owners) != 1:
+                        raise refuse(
+                            ref.el,
+                            f"{ref.name!r} moves several actors ({', '.join(owners)}): "
+                            "refer to an event of one",
+                        )
+                    owner, targets = owners[0], self.named[(owners[0], ref.name)]
+                    leaf["actor"] = owner
                 if len(targets) != 1:
                     raise refuse(ref.el, f"{ref.name!r} has several actions: refer to one")
-                index = next(k for k, other in enumerate(events) if other is targets[0])
+                index = next(k for k, other in enumerate(finals[owner]) if other is targets[0])
                 leaf["after"] = index
                 if ref.started:
                     leaf["started"] = True
