@@ -6,7 +6,9 @@ and runs with any implementation. What each mode commands:
 
 - normal, warning: keep the lane (a lane-keeping plan to the lane centre, from where the ego
   is within `lane_return_ay` after a manoeuvre) and hold the speed;
-- brake: ``-a_min``; full brake and pre-crash: ``-a_max``; both keep the lane;
+- brake: ``-a_min``; full brake: ``-a_max`` while that avoids, else the full demand (the
+  vehicle's `max_brake_decel`, which the ABS turns into the road's limit); pre-crash: the full
+  demand; all keep the lane;
 - steer: follow the planner's path, replanned every `replan_period` (the planner's `replan`
   when it has one, which continues the chosen evasion, else `plan`) with the current targets,
   and ``-steer_decel`` capped by the longitudinal share of the friction circle that the plan's
@@ -22,7 +24,7 @@ models are not defined at standstill).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.polynomial import polynomial as P
@@ -185,6 +187,7 @@ class Controller:
         self._t: float | None = None
         self._lane: int | None = None
         self._evasion: Plan | None = None
+        self._origin = 0  # the lane an evasion started from
         self._plan_t = 0.0
         self._left_plan_end = False
         self._keep: Plan | None = None
@@ -209,6 +212,15 @@ class Controller:
             self._lane = self._lane_of(ego.y, road)
         previous = self._machine.mode
         steer_done = previous is Mode.STEER and self._steer_done(ego)
+        extra: dict[str, float] = {}
+        replan_failed = threat_gone = False
+        if previous is Mode.STEER and not steer_done:
+            if ego.t - self._plan_t >= self._cfg.replan_period - 1e-9:
+                feasible = self._replan(ego, selection, road)
+                extra["replan_feasible"] = float(feasible)
+                replan_failed = not feasible
+            threat_gone = not selection.threats
+            threat_gone = threat_gone and not self._origin_threatened(ego, selection, road)
         decision = self._machine.step(
             ego.t,
             risk,
@@ -216,12 +228,15 @@ class Controller:
             v_ego,
             steer_done,
             lambda: self._planner.plan(ego, selection.targets, road),
+            replan_failed,
+            threat_gone,
         )
         mode = decision.mode
-        extra: dict[str, float] = {}
+        if mode is Mode.STEER and decision.plan_result is not None:
+            if previous is not Mode.STEER:
+                self._origin = self._lane
+            self._start_evasion(decision.plan_result, ego.t)
         if mode is not previous:
-            if mode is Mode.STEER and decision.plan_result is not None:
-                self._start_evasion(decision.plan_result, ego.t)
             if previous in (Mode.STEER, Mode.DRIVER):
                 self._evasion = None
                 self._lane = self._lane_of(ego.y, road)
@@ -229,8 +244,6 @@ class Controller:
             if previous is Mode.DRIVER:
                 self._lateral.reset()
                 self._longitudinal.reset()
-        elif mode is Mode.STEER and ego.t - self._plan_t >= self._cfg.replan_period - 1e-9:
-            extra["replan_feasible"] = float(self._replan(ego, selection, road))
         command, a_target, ax_limit, plan, lateral = self._command(
             mode, decision.standstill_hold, ego, road, risk, v_ego
         )
@@ -287,6 +300,12 @@ class Controller:
             self._evasion = result.plan
             return True
         return False
+
+    def _origin_threatened(self, ego: EgoState, selection: TargetSelection, road: RoadInfo) -> bool:
+        """Whether a target would threaten the ego back on the lane its evasion started from."""
+        y = self._origin * road.lane_width
+        back = replace(ego, y=y, yaw=0.0, vy=0.0, vx=ego_speed_along_road(ego))
+        return self._selector.in_path(selection.targets, back)
 
     def _steer_done(self, ego: EgoState) -> bool:
         """The lane change is over: the plan has run out, or the ego has settled at its end."""
@@ -346,8 +365,12 @@ class Controller:
             lane_centre = self._lane * road.lane_width
             plan = self._lane_keeping(ego, lane_centre, road.lane_width)
             ax_limit = mu_g
-            decel = {Mode.BRAKE: risk.a_min, Mode.FULL_BRAKE: risk.a_max, Mode.PRECRASH: risk.a_max}
+            full = self._vehicle.max_brake_decel
+            a_max = risk.a_max if risk.braking_avoids(0.0) else full
+            decel = {Mode.BRAKE: risk.a_min, Mode.FULL_BRAKE: a_max, Mode.PRECRASH: full}
             a_target = -decel.get(mode, 0.0)
+            if -a_target > ax_limit:  # the full demand: the ABS holds the road's limit
+                ax_limit = -a_target
         if hold:
             a_target = -cfg.hold_decel
         errors = (0.0, 0.0)

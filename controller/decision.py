@@ -9,16 +9,23 @@ Risk of each threat, recomputed every cycle from the current speeds:
   ``ttc_inv_steer`` critical.
 
 Modes: normal and warning drive on; braking risk brakes at ``a_min``; critical risk found while
-braking brakes at ``a_max`` to standstill; critical risk found while not braking asks the planner
-for an evasive path and steers along it, or brakes at ``a_max`` (pre-crash) when there is none.
+braking brakes at ``a_max``. Critical risk found while not braking brakes at ``a_max`` when that
+avoids every threat (`RiskAssessment.brake_gap`, the physical prediction of
+`controller.brake_outcome`, leaves `brake_margin`), else asks the planner for an evasive path
+and steers along it, or brakes with the full demand (pre-crash) when there is none.
+
+Every mode re-assesses every cycle (issue 14): braking at ``a_min`` that would not avoid even at
+``a_max`` goes to full braking at once; full braking that would not avoid even at the friction
+limit asks for an evasion, else pre-crash; a steering manoeuvre whose replan failed brakes when
+braking avoids, else takes a fresh evasion (either side) or pre-crash braking; a manoeuvre whose
+threat is gone (no threat on the ego's path nor on its original lane for `hold_time`) ends.
 Braking and steering start at once. De-escalation needs the risk to stay below the mode's level
 for `hold_time`, measured with thresholds widened by the hysteresis, and a warning waits until
 normal driving has lasted `hold_time`, so a noisy target cannot make the mode chatter. Braking
-at ``a_min`` goes on to standstill unless the threat itself goes away (it leaves the corridor or
-the ego no longer closes on it); full and pre-crash braking always go on to standstill, and a car
-braked to a stop is held there until the driver takes over. A finished lane change returns to
-normal driving. A driver input beyond its threshold hands control back in any mode, and the
-system stays out until the driver has let go and the risk has cleared.
+goes on to standstill unless every threat goes away (it leaves the corridor or the ego no longer
+closes on it), and a car braked to a stop is held there until the driver takes over. A finished
+lane change returns to normal driving. A driver input beyond its threshold hands control back in
+any mode, and the system stays out until the driver has let go and the risk has cleared.
 """
 
 from __future__ import annotations
@@ -28,8 +35,10 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 from enum import IntEnum
 
+from controller.brake_outcome import braking_min_gap
 from controller.safety_distance import (
     BrakeTiming,
+    G,
     SafetyDistances,
     decel_limits,
     safety_distances,
@@ -45,8 +54,8 @@ class DecisionConfig:
     # safety distances (paper section 2.1)
     a_min: float = 4.0  # m/s^2, emergency braking deceleration before the friction cap (eq. 4)
     a_max: float = 7.0  # m/s^2, full braking deceleration before the friction cap (eq. 4)
-    tau1: float = 0.35  # s, brake dead time (eq. 1); the plant's brake uses the same
-    tau2: float = 0.3  # s, brake build-up time (eq. 1); the plant's brake uses the same
+    tau1: float = 0.35  # s, brake dead time assumed (eq. 1); the plant has its own
+    tau2: float = 0.3  # s, brake build-up time assumed (eq. 1); the plant has its own
     t_driver: float = 1.2  # s, driver reaction to a warning (L_w); surveys give 1.0-1.5 s
     ttc_inv_warning: float = 0.3  # 1/s, oncoming: warning above this (eq. 5)
     ttc_inv_steer: float = 0.5  # 1/s, oncoming: emergency steering at or above this
@@ -82,6 +91,8 @@ class DecisionConfig:
     lane_keep_step: float = 0.05  # s, its sampling
     lane_return_ay: float = 0.5  # m/s^2, peak lateral acceleration back to the lane centre
     lateral_min_speed: float = 1.0  # m/s, below this the steering wheel is held, not tracked
+    # brake or steer by outcome (issue 14)
+    brake_margin: float = 1.0  # m, predicted gap left by braking at a_max that counts as avoiding
 
     def __post_init__(self) -> None:
         nonnegative = {
@@ -156,6 +167,12 @@ class RiskAssessment:
     release_level: RiskLevel  # worst over all threats, hysteresis applied
     a_min: float
     a_max: float
+    brake_gap: float = math.inf  # m, smallest gap left over all threats braking at a_max now
+    limit_gap: float = math.inf  # m, the same braking at the friction limit mu g
+
+    def braking_avoids(self, margin: float) -> bool:
+        """Braking at a_max from now leaves at least `margin` to every threat."""
+        return self.brake_gap >= margin
 
     @property
     def level(self) -> RiskLevel:
@@ -223,7 +240,21 @@ def assess_risk(
     risks = [target_risk(t, v_ego, a_min, a_max, cfg, a_ego) for t in threats]
     worst = min(risks, key=lambda r: (-r.level, r.target.gap), default=None)
     release = max((r.release_level for r in risks), default=RiskLevel.NONE)
-    return RiskAssessment(worst=worst, release_level=release, a_min=a_min, a_max=a_max)
+    v, a0 = max(v_ego, 0.0), max(a_ego, 0.0)
+    brake_gap = min(
+        (braking_min_gap(t, v, a0, a_max, cfg.timing) for t in threats), default=math.inf
+    )
+    limit_gap = min(
+        (braking_min_gap(t, v, a0, mu * G, cfg.timing) for t in threats), default=math.inf
+    )
+    return RiskAssessment(
+        worst=worst,
+        release_level=release,
+        a_min=a_min,
+        a_max=a_max,
+        brake_gap=brake_gap,
+        limit_gap=limit_gap,
+    )
 
 
 def driver_override(driver: DriverInput, cfg: DecisionConfig) -> str | None:
@@ -278,8 +309,14 @@ class DecisionStateMachine:
         v_ego: float,
         steer_done: bool,
         request_plan: Callable[[], PlanResult],
+        replan_failed: bool = False,
+        threat_gone: bool = False,
     ) -> ModeDecision:
-        """The mode for this cycle; ``request_plan`` is called only when steering is needed."""
+        """The mode for this cycle; ``request_plan`` is called only when steering is needed.
+
+        While steering, `replan_failed` says this cycle's replan found no path and
+        `threat_gone` that no threat is left on the ego's path nor on its original lane.
+        """
         override = driver_override(driver, self._cfg)
         if override is not None and self._mode is not Mode.DRIVER:
             return self._enter(t, Mode.DRIVER, f"{override}: control handed back")
@@ -289,36 +326,72 @@ class DecisionStateMachine:
                 return self._enter(t, Mode.NORMAL, "driver let go and risk cleared")
             return self._stay(override or "waiting for the risk to clear")
         if mode is Mode.STEER:
-            if steer_done:
-                return self._enter(t, Mode.NORMAL, "lane change complete")
-            return self._stay("following the evasive path")
+            return self._steering(t, risk, steer_done, request_plan, replan_failed, threat_gone)
         if mode in _BRAKING:
-            return self._braking(t, risk, v_ego)
+            return self._braking(t, risk, v_ego, request_plan)
         return self._driving(t, risk, request_plan)
 
-    def _braking(self, t: float, risk: RiskAssessment, v_ego: float) -> ModeDecision:
+    def _steering(
+        self,
+        t: float,
+        risk: RiskAssessment,
+        steer_done: bool,
+        request_plan: Callable[[], PlanResult],
+        replan_failed: bool,
+        threat_gone: bool,
+    ) -> ModeDecision:
+        if steer_done:
+            return self._enter(t, Mode.NORMAL, "lane change complete")
+        if self._released(t, threat_gone):
+            return self._enter(t, Mode.NORMAL, "threat gone: manoeuvre ended")
+        if not replan_failed:
+            return self._stay("following the evasive path")
+        if risk.braking_avoids(self._cfg.brake_margin):
+            return self._enter(t, Mode.FULL_BRAKE, "replan failed: braking at a_max avoids")
+        return self._evade(t, risk, request_plan, "replan failed")
+
+    def _evade(
+        self, t: float, risk: RiskAssessment, request_plan: Callable[[], PlanResult], why: str
+    ) -> ModeDecision:
+        """Steer along a fresh evasive path (either side), else pre-crash braking."""
+        result = request_plan()
+        if result.feasible:
+            return self._enter(t, Mode.STEER, f"{why}: evasive path", result)
+        return self._enter(t, Mode.PRECRASH, f"{why}: no evasive path ({result.reason})", result)
+
+    def _braking(
+        self,
+        t: float,
+        risk: RiskAssessment,
+        v_ego: float,
+        request_plan: Callable[[], PlanResult],
+    ) -> ModeDecision:
         if self._hold or v_ego < self._cfg.standstill_speed:
             self._hold = True
             return self._stay("standstill hold until the driver takes over")
-        if self._mode is not Mode.BRAKE:
-            return self._stay("braking at a_max to standstill")
-        if risk.level is RiskLevel.CRITICAL:
-            return self._enter(t, Mode.FULL_BRAKE, f"{risk.worst.reason}: L <= L_s while braking")
         if self._released(t, risk.worst is None):
             return self._enter(t, Mode.NORMAL, "no threat left")
-        return self._stay(risk.worst.reason if risk.worst is not None else "threat gone, holding")
+        if self._mode is Mode.BRAKE:
+            if risk.level is RiskLevel.CRITICAL:
+                why = f"{risk.worst.reason}: L <= L_s while braking"
+                return self._enter(t, Mode.FULL_BRAKE, why)
+            if not risk.braking_avoids(0.0):
+                return self._enter(t, Mode.FULL_BRAKE, "braking at a_min would not avoid")
+        elif self._mode is Mode.FULL_BRAKE and risk.limit_gap < 0.0:
+            return self._evade(t, risk, request_plan, "braking at the friction limit collides")
+        if risk.worst is None:
+            return self._stay("threat gone, holding")
+        return self._stay(risk.worst.reason)
 
     def _driving(
         self, t: float, risk: RiskAssessment, request_plan: Callable[[], PlanResult]
     ) -> ModeDecision:
         level = risk.level
         if level is RiskLevel.CRITICAL:
-            result = request_plan()
-            if result.feasible:
-                return self._enter(t, Mode.STEER, f"{risk.worst.reason}: evasive path", result)
-            return self._enter(
-                t, Mode.PRECRASH, f"{risk.worst.reason}: no evasive path ({result.reason})", result
-            )
+            if risk.braking_avoids(self._cfg.brake_margin):
+                why = f"{risk.worst.reason}: braking at a_max avoids"
+                return self._enter(t, Mode.FULL_BRAKE, why)
+            return self._evade(t, risk, request_plan, risk.worst.reason)
         if level is RiskLevel.BRAKE:
             return self._enter(t, Mode.BRAKE, f"{risk.worst.reason}: L <= L_b")
         if level is RiskLevel.WARNING:

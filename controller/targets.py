@@ -129,6 +129,12 @@ class TargetSelector:
         threats.sort(key=lambda th: (th.time_to_conflict, th.target.gap, th.target.track_id))
         return TargetSelection(targets=targets, threats=tuple(threats))
 
+    def in_path(self, targets: Sequence[Target], ego: EgoState) -> bool:
+        """Whether any of `targets` threatens an ego in the pose `ego` (a what-if check, e.g.
+        the ego back on its original lane); the motion classes are not touched."""
+        front = ego_front_x(ego, self._vehicle)
+        return any(ttc is not None for ttc in self._times_to_conflict(targets, ego, front))
+
     def _target(self, track: TrackEstimate, front: float, t: float) -> Target:
         hx, _ = half_extents(track.length, track.width, track.heading)
         return Target(
@@ -145,6 +151,7 @@ class TargetSelector:
             cls=track.cls,
             motion=self.classify(track, t),
             gap=track.x - hx - front,
+            ax_sigma=math.sqrt(max(float(track.cov[2, 2]), 0.0)),
         )
 
     def _accel_term(self, t_acc_max: float) -> np.ndarray:

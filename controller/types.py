@@ -137,6 +137,7 @@ class Target:
     cls: ObjectClass
     motion: MotionClass
     gap: float  # ego front bumper to the object's nearest face, along the road
+    ax_sigma: float = 0.0  # m/s^2, 1-sigma uncertainty of ax (large at track birth)
 
 
 @dataclass(frozen=True)

@@ -361,7 +361,8 @@ def test_high_risk_without_a_path_brakes_pre_crash(name, actor, v0):
     assert run.sequence() == [Mode.PRECRASH], name
     birth = TrackingConfig().confirm_hits - 1
     assert "no evasive path" in run.diagnostics[birth].reason and len(planner.calls) == 1
-    assert all(a == -7.0 for a, _ in longitudinal.calls[birth:])
+    # the full demand the brake system takes (the ABS holds the road's limit), not a_max (issue 14)
+    assert all(a == -VEHICLE.max_brake_decel for a, _ in longitudinal.calls[birth:])
     assert all(p.side == 0 for p in lateral.plans)  # keeps its lane while braking
 
 

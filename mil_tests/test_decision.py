@@ -221,7 +221,8 @@ def test_front_car_brake_low_risk_warns_then_brakes_4_then_7_to_standstill():
 @pytest.mark.parametrize(
     "name, obstacle, v_ego",
     [
-        ("front-car-brake-high", Obstacle(gap0=26.0, v0=16.7, decel=7.0), 25.0),
+        # the lead is seen braking (its deceleration known at first sight)
+        ("front-car-brake-high", Obstacle(gap0=26.0, v0=16.7, decel=7.0, t_brake=-1e-9), 25.0),
         (
             "pedestrian-high",
             Obstacle(gap0=30.0, v0=0.0, motion=MotionClass.CROSSING),
@@ -284,17 +285,27 @@ def test_braking_releases_when_the_risk_has_gone_not_in_the_hysteresis_band():
 
 @pytest.mark.req("CA-DEC-003")
 @pytest.mark.parametrize("feasible", [None, False], ids=["full-brake", "precrash"])
-def test_full_and_precrash_braking_go_on_to_standstill_when_the_threat_goes(feasible):
-    machine = DecisionStateMachine(CFG)
+def test_full_and_precrash_braking_end_when_the_threat_goes_else_hold_at_standstill(feasible):
+    def braking() -> DecisionStateMachine:
+        machine = DecisionStateMachine(CFG)
+        if feasible is None:
+            step(machine, 0.0, 20.0, [target(d.L_b - 1.0)])
+            step(machine, DT, 20.0, [target(d.L_s - 1.0)])
+        else:
+            step(machine, DT, 20.0, [target(STOP_AT_7 - 3.0)], planner=FakePlanner(False))
+        return machine
+
     d = safety_distances(MotionClass.STATIONARY, 20.0, 0.0, 0.0, 4.0, 7.0, CFG.timing)
-    if feasible is None:
-        step(machine, 0.0, 20.0, [target(d.L_b - 1.0)])
-    step(machine, DT, 20.0, [target(d.L_s - 1.0)], planner=FakePlanner(False))
-    mode = machine.mode
-    assert mode is (Mode.FULL_BRAKE if feasible is None else Mode.PRECRASH)
-    for k in range(2, 300):  # the threat has gone (it left the corridor): still braking
-        assert step(machine, k * DT, 10.0, []).mode is mode
-    decision = step(machine, 3.0, 0.05, [])
+    mode = Mode.FULL_BRAKE if feasible is None else Mode.PRECRASH
+    machine = braking()
+    assert machine.mode is mode
+    released = None
+    for k in range(2, 300):  # the threat has gone (it left the corridor): normal after the hold
+        if step(machine, k * DT, 10.0, []).mode is Mode.NORMAL and released is None:
+            released = k * DT
+    assert released == pytest.approx(2 * DT + CFG.hold_time, abs=1.5 * DT)
+    machine = braking()
+    decision = step(machine, 3.0, 0.05, [target(1.0)])  # still there at standstill: held
     assert decision.mode is mode and decision.standstill_hold
 
 
@@ -330,11 +341,14 @@ def test_no_mode_change_faster_than_the_hold_time_under_a_noisy_target(where, si
     assert intervals.size == 0 or intervals.min() >= CFG.hold_time - 1e-9, changes
 
 
+# eq. 1 by hand at 20 m/s: braking at a_max = 7 after tau1 + tau2/2 = 0.5 s stops in
+# 10 + 400/14 = 38.57 m; nearer than that braking cannot avoid, and the machine steers (issue 14)
+STOP_AT_7 = 0.5 * 20.0 + 20.0**2 / 14.0
 ACTIVE = {
     Mode.WARNING: (lambda d: target(0.5 * (d.L_w + d.L_b)), True),
     Mode.BRAKE: (lambda d: target(0.5 * (d.L_b + d.L_s)), True),
-    Mode.STEER: (lambda d: target(d.L_s - 5.0), True),
-    Mode.PRECRASH: (lambda d: target(d.L_s - 5.0), False),
+    Mode.STEER: (lambda d: target(STOP_AT_7 - 3.0), True),
+    Mode.PRECRASH: (lambda d: target(STOP_AT_7 - 3.0), False),
 }
 OVERRIDES = [
     DriverInput(steer_torque=-5.0),
@@ -418,6 +432,10 @@ def test_the_planner_is_asked_only_when_steering_is_needed():
     assert planner.calls == 0 and machine.mode is Mode.FULL_BRAKE  # already braking: no steering
     machine = DecisionStateMachine(CFG)
     for k, gap in enumerate([d.L_w + 5, d.L_b + 1, d.L_s - 2, d.L_s - 3]):
+        step(machine, k * DT, 20.0, [target(gap)], planner=planner)
+    assert planner.calls == 0 and machine.mode is Mode.FULL_BRAKE  # braking at a_max avoids
+    machine = DecisionStateMachine(CFG)
+    for k, gap in enumerate([d.L_w + 5, d.L_b + 1, STOP_AT_7 - 2, STOP_AT_7 - 3]):
         step(machine, k * DT, 20.0, [target(gap)], planner=planner)
     assert planner.calls == 1 and machine.mode is Mode.STEER  # from warning: steer
 

@@ -1,0 +1,52 @@
+"""What braking from now would leave: the smallest predicted gap to a target if the ego brakes.
+
+The decision steers only where braking cannot avoid (issue 14). Table 1's distances are
+thresholds with an end gap built in and, for a moving obstacle, a closing term that overstates
+the need (``(v^2 - v_o^2) / 2a`` instead of the relative ``(v - v_o)^2 / 2a``); this is the
+physical prediction instead: the ego keeps its present deceleration through the brake's dead
+time, the new one builds up linearly over the build-up time and holds to standstill; the target
+keeps its speed and its acceleration along the road, taken one sigma harder than estimated (a
+young track's unknown deceleration is not bet on), and a braking target stops. An oncoming
+target is not avoided by braking.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controller.safety_distance import BrakeTiming, G
+from controller.types import MotionClass, Target
+
+_STEP = 0.02  # s, sampling of the prediction
+_SIGMAS = 1.0  # a moving target is taken to brake this many sigmas harder than its estimate
+
+
+def braking_min_gap(
+    target: Target, v_ego: float, a_ego: float, decel: float, timing: BrakeTiming
+) -> float:
+    """Smallest gap (m, near face to front bumper) to `target` while braking at `decel` (> 0)
+    from now, the ego's present deceleration `a_ego` (>= 0) acting through the dead time;
+    -inf for an oncoming target."""
+    if target.motion is MotionClass.ONCOMING:
+        return -math.inf
+    v0 = max(v_ego, 0.0)
+    a0 = max(a_ego, 0.0)
+    v_obj = max(target.vx, 0.0)
+    a_obj = 0.0
+    if target.motion is not MotionClass.STATIONARY:  # no bet on an acceleration not yet known
+        a_obj = max(target.ax - _SIGMAS * target.ax_sigma, -G)
+    t_end = timing.tau1 + timing.tau2 + v0 / decel + _STEP  # the ego at rest: the gap only grows
+    t = np.arange(0.0, t_end + _STEP, _STEP)
+    ramp = np.clip((t - timing.tau1) / max(timing.tau2, 1e-9), 0.0, 1.0)
+    decel_t = a0 + (decel - a0) * ramp
+    v = np.maximum(v0 - np.concatenate(([0.0], np.cumsum(decel_t[:-1] * _STEP))), 0.0)
+    x_ego = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * _STEP)))
+    if a_obj < 0.0 and v_obj > 0.0:
+        t_stop = v_obj / -a_obj
+        tc = np.minimum(t, t_stop)
+        x_obj = v_obj * tc + 0.5 * a_obj * tc**2
+    else:  # an accelerating target is taken at its present speed
+        x_obj = v_obj * t
+    return float(np.min(target.gap + x_obj - x_ego))
