@@ -6,9 +6,9 @@ and runs with any implementation. What each mode commands:
 
 - normal, warning: keep the lane (a lane-keeping plan to the lane centre, from where the ego
   is within `lane_return_ay` after a manoeuvre) and hold the speed;
-- brake: ``-a_min``; full brake: ``-a_max`` while that avoids, else the full demand (the
-  vehicle's `max_brake_decel`, which the ABS turns into the road's limit); pre-crash: the full
-  demand; all keep the lane;
+- brake: ``-a_min``; full brake: ``-a_max`` while that avoids, else the full demand
+  (`full_demand`, the brake system's full range, which the ABS turns into the road's limit);
+  pre-crash: the full demand; all keep the lane;
 - steer: follow the planner's path, replanned every `replan_period` (the planner's `replan`
   when it has one, which continues the chosen evasion, else `plan`) with the current targets,
   and ``-steer_decel`` capped by the longitudinal share of the friction circle that the plan's
@@ -365,7 +365,7 @@ class Controller:
             lane_centre = self._lane * road.lane_width
             plan = self._lane_keeping(ego, lane_centre, road.lane_width)
             ax_limit = mu_g
-            full = self._vehicle.max_brake_decel
+            full = cfg.full_demand
             a_max = risk.a_max if risk.braking_avoids(0.0) else full
             decel = {Mode.BRAKE: risk.a_min, Mode.FULL_BRAKE: a_max, Mode.PRECRASH: full}
             a_target = -decel.get(mode, 0.0)
@@ -384,6 +384,8 @@ class Controller:
         _check_finite("longitudinal tracker output", brake_decel=brake, drive_torque=torque)
         if brake < 0.0:
             raise ValueError(f"longitudinal tracker returned a negative brake demand {brake}")
+        if not hold and -a_target >= cfg.full_demand:
+            brake, torque = cfg.full_demand, 0.0  # the full demand, no PI trimming
         return ActuatorCommand(steering, brake, torque), a_target, ax_limit, plan, errors
 
     def _diagnostics(

@@ -22,8 +22,9 @@ threat is gone (no threat on the ego's path nor on its original lane for `hold_t
 Braking and steering start at once. De-escalation needs the risk to stay below the mode's level
 for `hold_time`, measured with thresholds widened by the hysteresis, and a warning waits until
 normal driving has lasted `hold_time`, so a noisy target cannot make the mode chatter. Braking
-goes on to standstill unless every threat goes away (it leaves the corridor or the ego no longer
-closes on it), and a car braked to a stop is held there until the driver takes over. A finished
+at ``a_min`` goes on to standstill unless the threat itself goes away (it leaves the corridor or
+the ego no longer closes on it); full and pre-crash braking always go on to standstill, and a
+car braked to a stop is held there until the driver takes over. A finished
 lane change returns to normal driving. A driver input beyond its threshold hands control back in
 any mode, and the system stays out until the driver has let go and the risk has cleared.
 """
@@ -93,6 +94,8 @@ class DecisionConfig:
     lateral_min_speed: float = 1.0  # m/s, below this the steering wheel is held, not tracked
     # brake or steer by outcome (issue 14)
     brake_margin: float = 1.0  # m, predicted gap left by braking at a_max that counts as avoiding
+    full_demand: float = 15.0  # m/s^2, pre-crash brake demand: the brake system's full range,
+    # which the ABS turns into the road's limit
 
     def __post_init__(self) -> None:
         nonnegative = {
@@ -369,9 +372,9 @@ class DecisionStateMachine:
         if self._hold or v_ego < self._cfg.standstill_speed:
             self._hold = True
             return self._stay("standstill hold until the driver takes over")
-        if self._released(t, risk.worst is None):
-            return self._enter(t, Mode.NORMAL, "no threat left")
         if self._mode is Mode.BRAKE:
+            if self._released(t, risk.worst is None):
+                return self._enter(t, Mode.NORMAL, "no threat left")
             if risk.level is RiskLevel.CRITICAL:
                 why = f"{risk.worst.reason}: L <= L_s while braking"
                 return self._enter(t, Mode.FULL_BRAKE, why)
@@ -380,7 +383,7 @@ class DecisionStateMachine:
         elif self._mode is Mode.FULL_BRAKE and risk.limit_gap < 0.0:
             return self._evade(t, risk, request_plan, "braking at the friction limit collides")
         if risk.worst is None:
-            return self._stay("threat gone, holding")
+            return self._stay("threat gone, braking on to standstill")
         return self._stay(risk.worst.reason)
 
     def _driving(

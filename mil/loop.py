@@ -38,7 +38,7 @@ from controller.types import (
     SensedObject,
 )
 from mil.collision import CollisionMonitor, Contact, EgoSample
-from mil.ego_measurement import ego_state
+from mil.ego_measurement import ego_state, friction_estimate
 from mil.errors import UserError
 from mil.scenario import Scenario
 from models.actors import Actor
@@ -400,7 +400,10 @@ class Loop:
                 ego=ego,
                 objects=tuple(to_sensed(d) for d in detections),
                 road=RoadInfo(
-                    road.lane_width, road.lanes_left, road.lanes_right, road.mu_at(x_front)
+                    road.lane_width,
+                    road.lanes_left,
+                    road.lanes_right,
+                    friction_estimate(road, x_front),
                 ),
                 driver=DriverInput(action.steer_torque, action.brake_pedal, action.accel_pedal),
             )

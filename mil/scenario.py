@@ -346,7 +346,14 @@ def _mu(c: _Checker, tbl: dict[str, Any], key: str, path: str, default: Any) -> 
 
 
 def _road(c: _Checker, value: Any) -> RoadSpec:
-    allowed = ["lane_width", "lanes_left", "lanes_right", "friction", "friction_zone"]
+    allowed = [
+        "lane_width",
+        "lanes_left",
+        "lanes_right",
+        "friction",
+        "friction_zone",
+        "friction_estimate",
+    ]
     tbl = c.table(value, "road", allowed)
     zones = []
     for i, z in enumerate(c.array_of_tables(tbl, "friction_zone", "road")):
@@ -363,6 +370,7 @@ def _road(c: _Checker, value: Any) -> RoadSpec:
         lanes_right=c.integer(tbl, "lanes_right", "road", 0, 0, 6),
         friction=_mu(c, tbl, "friction", "road", 1.0),
         friction_zones=tuple(zones),
+        friction_estimate=c.number(tbl, "friction_estimate", "road", 1.0, lo=0.1, hi=3.0),
     )
 
 
@@ -522,6 +530,8 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         "lanes_right": s.road.lanes_right,
         "friction": s.road.friction,
     }
+    if s.road.friction_estimate != 1.0:
+        road["friction_estimate"] = s.road.friction_estimate
     if s.road.friction_zones:
         road["friction_zone"] = [
             {"x_start": z.x_start, "x_end": z.x_end, "mu": z.mu} for z in s.road.friction_zones

@@ -362,7 +362,7 @@ def test_high_risk_without_a_path_brakes_pre_crash(name, actor, v0):
     birth = TrackingConfig().confirm_hits - 1
     assert "no evasive path" in run.diagnostics[birth].reason and len(planner.calls) == 1
     # the full demand the brake system takes (the ABS holds the road's limit), not a_max (issue 14)
-    assert all(a == -VEHICLE.max_brake_decel for a, _ in longitudinal.calls[birth:])
+    assert all(a == -15.0 for a, _ in longitudinal.calls[birth:])  # the plant's input range
     assert all(p.side == 0 for p in lateral.plans)  # keeps its lane while braking
 
 

@@ -285,27 +285,18 @@ def test_braking_releases_when_the_risk_has_gone_not_in_the_hysteresis_band():
 
 @pytest.mark.req("CA-DEC-003")
 @pytest.mark.parametrize("feasible", [None, False], ids=["full-brake", "precrash"])
-def test_full_and_precrash_braking_end_when_the_threat_goes_else_hold_at_standstill(feasible):
-    def braking() -> DecisionStateMachine:
-        machine = DecisionStateMachine(CFG)
-        if feasible is None:
-            step(machine, 0.0, 20.0, [target(d.L_b - 1.0)])
-            step(machine, DT, 20.0, [target(d.L_s - 1.0)])
-        else:
-            step(machine, DT, 20.0, [target(STOP_AT_7 - 3.0)], planner=FakePlanner(False))
-        return machine
-
+def test_full_and_precrash_braking_go_on_to_standstill_when_the_threat_goes(feasible):
+    machine = DecisionStateMachine(CFG)
     d = safety_distances(MotionClass.STATIONARY, 20.0, 0.0, 0.0, 4.0, 7.0, CFG.timing)
-    mode = Mode.FULL_BRAKE if feasible is None else Mode.PRECRASH
-    machine = braking()
-    assert machine.mode is mode
-    released = None
-    for k in range(2, 300):  # the threat has gone (it left the corridor): normal after the hold
-        if step(machine, k * DT, 10.0, []).mode is Mode.NORMAL and released is None:
-            released = k * DT
-    assert released == pytest.approx(2 * DT + CFG.hold_time, abs=1.5 * DT)
-    machine = braking()
-    decision = step(machine, 3.0, 0.05, [target(1.0)])  # still there at standstill: held
+    if feasible is None:
+        step(machine, 0.0, 20.0, [target(d.L_b - 1.0)])
+    # nearer than braking at a_max stops (STOP_AT_7): no braking avoids, the planner has no path
+    step(machine, DT, 20.0, [target(STOP_AT_7 - 3.0)], planner=FakePlanner(False))
+    mode = machine.mode
+    assert mode is (Mode.FULL_BRAKE if feasible is None else Mode.PRECRASH)
+    for k in range(2, 300):  # the threat has gone (it left the corridor): still braking
+        assert step(machine, k * DT, 10.0, []).mode is mode
+    decision = step(machine, 3.0, 0.05, [])
     assert decision.mode is mode and decision.standstill_hold
 
 

@@ -246,12 +246,14 @@ def test_every_paper_run_carries_its_braking_reference(fmu_path, capsys, tmp_pat
 
 
 @pytest.mark.req("WIF-005")
-def test_cut_in_is_reported_worse_than_braking(tmp_path: Path, capsys) -> None:
+def test_a_run_worse_than_braking_is_marked_in_the_report(tmp_path: Path, capsys) -> None:
+    # the controller now brakes for this cut-in (issue 14, TRF tests); a runner whose controller
+    # commits to steering and never brakes is worse than braking by construction
     cut_in = REPO / "mil_tests" / "scenarios" / "cut-in-25-18.toml"
     spec = tmp_path / "cut-in.toml"
     spec.write_text(
-        f'name = "cut-in"\n[[sweep]]\nname = "cut-in"\nscenario = "{cut_in}"\n'
-        'grid = { "ego.speed" = { values = [25.0] } }\n',
+        f'name = "cut-in"\nrunner = "never_brakes:run"\n[[sweep]]\nname = "cut-in"\n'
+        f'scenario = "{cut_in}"\ngrid = {{ "ego.speed" = {{ values = [25.0] }} }}\n',
         encoding="utf-8",
     )
     db, report = tmp_path / "c.sqlite", tmp_path / "r.html"
@@ -260,7 +262,8 @@ def test_cut_in_is_reported_worse_than_braking(tmp_path: Path, capsys) -> None:
     from mil.campaign.store import Store
 
     (row,) = Store(db).rows()
-    assert row.kpis["collision"] and row.kpis["impact_speed"] > 5.0  # the controller still hits
+    # 25 m/s into a car at 18 m/s without braking: the impact is at the 7 m/s difference
+    assert row.kpis["collision"] and row.kpis["impact_speed"] == pytest.approx(7.0, abs=0.1)
     assert row.kpis["ref_brake"]["collision"] is False  # full braking from its trigger does not
     html = report.read_text(encoding="utf-8")
     assert "<th>worse than braking</th><td>1</td>" in html

@@ -25,6 +25,7 @@ class RoadSpec:
     lanes_right: int = 0
     friction: float = 1.0
     friction_zones: tuple[FrictionZone, ...] = ()
+    friction_estimate: float = 1.0  # the controller's friction estimate over the true friction
 
     @property
     def y_left(self) -> float:
