@@ -18,7 +18,8 @@ Every mode re-assesses every cycle (issue 14): braking at ``a_min`` that would n
 ``a_max`` goes to full braking at once; full braking that would not avoid even at the friction
 limit asks for an evasion, else pre-crash; a steering manoeuvre whose replan failed brakes when
 braking avoids, else takes a fresh evasion (either side) or pre-crash braking; a manoeuvre whose
-threat is gone (no threat on the ego's path nor on its original lane for `hold_time`) ends.
+threat is gone (no threat on the ego's path nor on its original lane for `threat_gone_time`)
+ends.
 Braking and steering start at once. De-escalation needs the risk to stay below the mode's level
 for `hold_time`, measured with thresholds widened by the hysteresis, and a warning waits until
 normal driving has lasted `hold_time`, so a noisy target cannot make the mode chatter. Braking
@@ -94,6 +95,7 @@ class DecisionConfig:
     lateral_min_speed: float = 1.0  # m/s, below this the steering wheel is held, not tracked
     # brake or steer by outcome (issue 14)
     brake_margin: float = 1.0  # m, predicted gap left by braking at a_max that counts as avoiding
+    threat_gone_time: float = 0.2  # s, no threat left this long ends a steering manoeuvre
     full_demand: float = 15.0  # m/s^2, pre-crash brake demand: the brake system's full range,
     # which the ABS turns into the road's limit
 
@@ -293,6 +295,7 @@ class DecisionStateMachine:
         self._mode = Mode.NORMAL
         self._since = -math.inf  # time the current mode was entered
         self._release_since: float | None = None
+        self._gone_since: float | None = None  # since when no threat is left while steering
         self._hold = False
 
     @property
@@ -345,7 +348,11 @@ class DecisionStateMachine:
     ) -> ModeDecision:
         if steer_done:
             return self._enter(t, Mode.NORMAL, "lane change complete")
-        if self._released(t, threat_gone):
+        if not threat_gone:
+            self._gone_since = None
+        elif self._gone_since is None:
+            self._gone_since = t
+        if self._gone_since is not None and t - self._gone_since >= self._cfg.threat_gone_time:
             return self._enter(t, Mode.NORMAL, "threat gone: manoeuvre ended")
         if not replan_failed:
             return self._stay("following the evasive path")
@@ -431,6 +438,7 @@ class DecisionStateMachine:
         self._mode = mode
         self._since = t
         self._release_since = None
+        self._gone_since = None
         self._hold = False
         return ModeDecision(mode=mode, reason=reason, standstill_hold=False, plan_result=result)
 

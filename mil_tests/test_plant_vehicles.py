@@ -21,7 +21,9 @@ def test_sedan_geometry_matches_the_controller_description(fmu_path):
         for name in ("length", "width", "cg_to_front", "cg_to_rear", "lf", "lr", "mass", "iz"):
             assert v[name] == getattr(c, name), name
         assert v["steering_ratio"] == c.steering_ratio
-        assert v["brake_tau1"] == 0.35 and v["brake_tau2"] == 0.3
+        # the brake is the plant's own (its vehicle file), not the controller's assumption
+        brake = load_vehicle("sedan").parameters
+        assert (v["brake_tau1"], v["brake_tau2"]) == (brake["brake_tau1"], brake["brake_tau2"])
     finally:
         plant.close()
 
@@ -69,3 +71,16 @@ def test_unknown_vehicle_and_parameter_names_are_refused(fmu_path, tmp_path):
     bad.write_text('name = "bad"\n[parameters]\nmass = "heavy"\n')
     with pytest.raises(UserError, match=r"parameters.mass"):
         load_vehicle(bad)
+
+
+@pytest.mark.req("TRF-008")
+@pytest.mark.parametrize(("name", "scale"), [("sedan-quick-brake", 0.7), ("sedan-slow-brake", 1.3)])
+def test_brake_variants_differ_from_the_controllers_assumption(fmu_path, name, scale):
+    plant = Plant(fmu_path, vehicle=name)
+    try:
+        # the paper's (and the controller profile's) 0.35 s dead time and 0.3 s build-up, scaled
+        assert plant.vehicle["brake_tau1"] == pytest.approx(scale * 0.35)
+        assert plant.vehicle["brake_tau2"] == pytest.approx(scale * 0.3)
+        assert plant.vehicle["mass"] == load_vehicle("sedan").parameters["mass"]
+    finally:
+        plant.close()
