@@ -19,16 +19,30 @@ import numpy as np
 from controller.safety_distance import BrakeTiming, G
 from controller.types import MotionClass, Target
 
+
+def half_extents(length: float, width: float, heading: float) -> tuple[float, float]:
+    """Half sizes along and across the road of a footprint's bounding box."""
+    c, s = abs(math.cos(heading)), abs(math.sin(heading))
+    return 0.5 * (length * c + width * s), 0.5 * (length * s + width * c)
+
+
 _STEP = 0.02  # s, sampling of the prediction
 _SIGMAS = 1.0  # a moving target is taken to brake this many sigmas harder than its estimate
 
 
 def braking_min_gap(
-    target: Target, v_ego: float, a_ego: float, decel: float, timing: BrakeTiming
+    target: Target,
+    v_ego: float,
+    a_ego: float,
+    decel: float,
+    timing: BrakeTiming,
+    lateral: tuple[float, float] | None = None,
 ) -> float:
     """Smallest gap (m, near face to front bumper) to `target` while braking at `decel` (> 0)
     from now, the ego's present deceleration `a_ego` (>= 0) acting through the dead time;
-    -inf for an oncoming target."""
+    -inf for an oncoming target. With `lateral` = (ego y, half width of the ego's band), only
+    the moments the target (at its lateral speed) overlaps that band count: a car cutting in
+    matters from when it is in the lane; inf when it never is."""
     if target.motion is MotionClass.ONCOMING:
         return -math.inf
     v0 = max(v_ego, 0.0)
@@ -49,4 +63,12 @@ def braking_min_gap(
         x_obj = v_obj * tc + 0.5 * a_obj * tc**2
     else:  # an accelerating target is taken at its present speed
         x_obj = v_obj * t
-    return float(np.min(target.gap + x_obj - x_ego))
+    gap = target.gap + x_obj - x_ego
+    if lateral is not None:
+        y_ego, band = lateral
+        _, hy = half_extents(target.length, target.width, target.heading)
+        inside = np.abs(target.y + target.vy * t - y_ego) < band + hy
+        if not inside.any():
+            return math.inf
+        gap = gap[inside]
+    return float(np.min(gap))

@@ -12,7 +12,9 @@ and runs with any implementation. What each mode commands:
 - steer: follow the planner's path, replanned every `replan_period` (the planner's `replan`
   when it has one, which continues the chosen evasion, else `plan`) with the current targets,
   and ``-steer_decel`` capped by the longitudinal share of the friction circle that the plan's
-  lateral acceleration leaves at this moment;
+  lateral acceleration leaves at this moment; against a car cutting in (a vehicle moving with
+  the ego and closing across the road when the evasion starts) the whole of that share, since
+  braking opens the gap as the evasion does (issue 14);
 - standstill hold: ``-hold_decel``, the steering wheel held where it is;
 - driver: no automatic command (steering wheel where the driver has it, no brake, no torque);
   the motion controllers are reset when the system takes over again.
@@ -47,6 +49,7 @@ from controller.types import (
     LateralTracker,
     LongitudinalTracker,
     Mode,
+    ObjectClass,
     Plan,
     PlanResult,
     RoadInfo,
@@ -149,6 +152,18 @@ def lane_keeping_plan(
     )
 
 
+def _cuts_in(risk: RiskAssessment, y_ego: float, cfg: DecisionConfig) -> bool:
+    """Whether the evasion's threat is a vehicle moving with the ego and closing across the road
+    (a cut-in): braking during that evasion opens the gap as well."""
+    worst = risk.worst
+    if worst is None:
+        return False
+    tg = worst.target
+    vehicle = tg.cls in (ObjectClass.CAR, ObjectClass.TRUCK)
+    closing = (tg.y - y_ego) * tg.vy < 0.0 and abs(tg.vy) >= cfg.crossing_speed
+    return vehicle and tg.vx > cfg.stationary_speed and closing
+
+
 def _check_finite(where: str, **values: float) -> None:
     for name, value in values.items():
         if not math.isfinite(value):
@@ -188,6 +203,8 @@ class Controller:
         self._lane: int | None = None
         self._evasion: Plan | None = None
         self._origin = 0  # the lane an evasion started from
+        self._brake_in_evasion = False  # brake with the friction circle's rest while steering
+        self._threat_id: int | None = None  # the track the evasion started for
         self._plan_t = 0.0
         self._left_plan_end = False
         self._keep: Plan | None = None
@@ -207,7 +224,10 @@ class Controller:
         selection = self._selector.select(tracks, ego)
         v_ego = ego_speed_along_road(ego)
         threats = [th.target for th in selection.threats]
-        risk = assess_risk(threats, v_ego, road.mu_estimate, self._cfg, max(-ego.ax, 0.0))
+        band = 0.5 * self._vehicle.width + self._cfg.corridor_margin
+        risk = assess_risk(
+            threats, v_ego, road.mu_estimate, self._cfg, max(-ego.ax, 0.0), (ego.y, band)
+        )
         if self._lane is None:
             self._lane = self._lane_of(ego.y, road)
         previous = self._machine.mode
@@ -219,8 +239,7 @@ class Controller:
                 feasible = self._replan(ego, selection, road)
                 extra["replan_feasible"] = float(feasible)
                 replan_failed = not feasible
-            threat_gone = not selection.threats
-            threat_gone = threat_gone and not self._origin_threatened(ego, selection, road)
+            threat_gone = self._threat_gone(ego, selection, road)
         decision = self._machine.step(
             ego.t,
             risk,
@@ -235,6 +254,8 @@ class Controller:
         if mode is Mode.STEER and decision.plan_result is not None:
             if previous is not Mode.STEER:
                 self._origin = self._lane
+                self._brake_in_evasion = _cuts_in(risk, ego.y, self._cfg)
+                self._threat_id = risk.worst.target.track_id if risk.worst else None
             self._start_evasion(decision.plan_result, ego.t)
         if mode is not previous:
             if previous in (Mode.STEER, Mode.DRIVER):
@@ -301,6 +322,14 @@ class Controller:
             return True
         return False
 
+    def _threat_gone(self, ego: EgoState, selection: TargetSelection, road: RoadInfo) -> bool:
+        """No threat on the ego's path nor on its original lane, and the evasion's own threat
+        went away before the ego had passed it (once passed, the lane change runs to its end)."""
+        if selection.threats or self._origin_threatened(ego, selection, road):
+            return False
+        own = [t for t in selection.targets if t.track_id == self._threat_id]
+        return not own or own[0].gap > -self._vehicle.length
+
     def _origin_threatened(self, ego: EgoState, selection: TargetSelection, road: RoadInfo) -> bool:
         """Whether a target would threaten the ego back on the lane its evasion started from."""
         y = self._origin * road.lane_width
@@ -360,7 +389,7 @@ class Controller:
             plan = self._evasion
             ay_now = float(np.interp(ego.t, plan.t, np.abs(plan.ay)))
             ax_limit = math.sqrt(max(mu_g**2 - ay_now**2, 0.0))
-            a_target = -min(cfg.steer_decel, ax_limit)
+            a_target = -(ax_limit if self._brake_in_evasion else min(cfg.steer_decel, ax_limit))
         else:
             lane_centre = self._lane * road.lane_width
             plan = self._lane_keeping(ego, lane_centre, road.lane_width)
@@ -403,6 +432,8 @@ class Controller:
         extra.update(
             a_min=risk.a_min,
             a_max=risk.a_max,
+            brake_gap=risk.brake_gap,
+            limit_gap=risk.limit_gap,
             ax_limit=ax_limit,
             level=float(risk.level),
             release_level=float(risk.release_level),

@@ -238,19 +238,27 @@ def target_risk(
 
 
 def assess_risk(
-    threats: Sequence[Target], v_ego: float, mu: float, cfg: DecisionConfig, a_ego: float = 0.0
+    threats: Sequence[Target],
+    v_ego: float,
+    mu: float,
+    cfg: DecisionConfig,
+    a_ego: float = 0.0,
+    lateral: tuple[float, float] | None = None,
 ) -> RiskAssessment:
-    """The worst threat (highest level, then smallest gap) with friction-limited decelerations."""
+    """The worst threat (highest level, then smallest gap) with friction-limited decelerations
+    and what braking from now would leave (`lateral`: the ego's y and band half width, see
+    `controller.brake_outcome.braking_min_gap`)."""
     a_min, a_max = decel_limits(mu, cfg.a_min, cfg.a_max)
     risks = [target_risk(t, v_ego, a_min, a_max, cfg, a_ego) for t in threats]
     worst = min(risks, key=lambda r: (-r.level, r.target.gap), default=None)
     release = max((r.release_level for r in risks), default=RiskLevel.NONE)
     v, a0 = max(v_ego, 0.0), max(a_ego, 0.0)
     brake_gap = min(
-        (braking_min_gap(t, v, a0, a_max, cfg.timing) for t in threats), default=math.inf
+        (braking_min_gap(t, v, a0, a_max, cfg.timing, lateral) for t in threats), default=math.inf
     )
     limit_gap = min(
-        (braking_min_gap(t, v, a0, mu * G, cfg.timing) for t in threats), default=math.inf
+        (braking_min_gap(t, v, a0, mu * G, cfg.timing, lateral) for t in threats),
+        default=math.inf,
     )
     return RiskAssessment(
         worst=worst,
