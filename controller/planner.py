@@ -64,6 +64,7 @@ class PlannerConfig:
     end_vy_tolerance: float = 0.05  # |v_y| at the horizon end, m/s
     end_ay_tolerance: float = 0.1  # |a_y| at the horizon end, m/s^2
     extra_margin: float = 0.05  # lateral clearance beyond eqs. (8-9), m
+    clearance: float = 0.5  # m, clearance aimed for first; extra_margin only if that has no path
     edge_margin: float = 0.0  # clearance of the ego's side from the road or lane edge, m
     occupancy: float = 0.25  # a road user reaching this far into a lane occupies it, m
     lane_change: bool = True  # consider evasions into the neighbouring lane
@@ -95,6 +96,7 @@ class PlannerConfig:
             "end_vy_tolerance",
             "end_ay_tolerance",
             "extra_margin",
+            "clearance",
             "edge_margin",
             "min_speed",
             "replan_reset",
@@ -380,6 +382,29 @@ class EvasionPlannerQP:
         seed: np.ndarray | None = None,
         seed_dual: np.ndarray | None = None,
     ) -> Candidate:
+        """The evasion with `clearance` to the obstacles where the drivable area allows it, else
+        with the nominal `extra_margin` (less clearance only when that is the only way past)."""
+        args = (start, road, windows, side, kind, y_end, origin, seed, seed_dual)
+        cfg = self.config
+        if cfg.clearance > cfg.extra_margin and windows:
+            wide = self._candidate_with(*args, margin=cfg.clearance)
+            if wide.solution is not None:
+                return wide
+        return self._candidate_with(*args, margin=cfg.extra_margin)
+
+    def _candidate_with(
+        self,
+        start: _Start,
+        road: RoadInfo,
+        windows: tuple[HazardWindow, ...],
+        side: int,
+        kind: str,
+        y_end: float,
+        origin: float,
+        seed: np.ndarray | None,
+        seed_dual: np.ndarray | None,
+        margin: float,
+    ) -> Candidate:
         cfg = self.config
         half_lane = 0.5 * road.lane_width
         if kind == "lane_change":
@@ -398,7 +423,7 @@ class EvasionPlannerQP:
             self.footprint,
             self._heading_max(start.speed),
             cfg.end_tolerance,
-            cfg.extra_margin,
+            margin,
             target_lane,
             cfg.occupancy,
         )
