@@ -289,7 +289,7 @@ class Loop:
         self.k = 0
         self.done = False
         self._out = plant.outputs
-        self._ego = ego_state(self._out, 0.0)
+        self._ego = ego_state(self._out, 0.0, scenario.ego_sensors, 0)
         self._footprint = _footprint_sample(0.0, self._ego, geometry)
         self._cmd = ActuatorCommand(0.0, 0.0, 0.0)
         self._diag = Diagnostics(mode=Mode.NORMAL, reason="not started")
@@ -320,7 +320,9 @@ class Loop:
         loop.plans = list(fork.plans)
         loop.k = fork.k
         loop._out = fork.plant_state.outputs
-        loop._ego = ego_state(loop._out, fork.k * fork.config.step)
+        loop._ego = ego_state(
+            loop._out, fork.k * fork.config.step, loop.scenario.ego_sensors, fork.k
+        )
         loop._footprint = fork.footprint
         loop._cmd, loop._diag = fork.cmd, fork.diag
         loop._detected, loop._n_objects = set(fork.detected), fork.n_objects
@@ -471,7 +473,7 @@ class Loop:
             h,
         )
         self.k = k = k + 1
-        ego = self._ego = ego_state(out, k * h)
+        ego = self._ego = ego_state(out, k * h, self.scenario.ego_sensors, k)
         before = [a.state for a in self.actors]
         for a in self.actors:
             a.advance(h)

@@ -9,6 +9,7 @@ the file itself. Every problem is one `UserError` naming the file, the key and t
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import re
 import tomllib
@@ -19,6 +20,7 @@ from typing import Any
 
 import tomli_w
 
+from mil.ego_measurement import EgoSensorSpec
 from mil.errors import UserError
 from models.actors import ACTOR_TYPES, ActorEvent, ActorSpec, Trigger, half_extent_x
 from models.driver import DriverAction, DriverSpec
@@ -61,6 +63,7 @@ class Scenario:
     ego: EgoSpec
     actors: tuple[ActorSpec, ...] = ()
     sensor: SensorSpec = SensorSpec()
+    ego_sensors: EgoSensorSpec = EgoSensorSpec()
     driver: DriverSpec | None = None
     scenery: tuple[Scenery, ...] = ()
     primary: str | None = None  # the actor `final_gap` and the driver's gap refer to
@@ -308,6 +311,7 @@ def scenario_from_dict(raw: Mapping[str, Any], where: str) -> Scenario:
             "ego",
             "actor",
             "sensor",
+            "ego_sensors",
             "driver",
             "scenery",
         ],
@@ -333,6 +337,7 @@ def scenario_from_dict(raw: Mapping[str, Any], where: str) -> Scenario:
         ego=ego,
         actors=actors,
         sensor=_sensor(c, top.get("sensor", {})),
+        ego_sensors=_ego_sensors(c, top.get("ego_sensors", {})),
         driver=_driver(c, top["driver"]) if "driver" in top else None,
         scenery=_scenery(c, top),
         primary=primary,
@@ -463,6 +468,17 @@ def _event(c: _Checker, value: Any, path: str, duration: float, start_gap: float
     )
 
 
+def _ego_sensors(c: _Checker, value: Any) -> EgoSensorSpec:
+    """The `[ego_sensors]` table: noise and bias of the ego's wheel speeds and IMU."""
+    noise = ("wheel_speed_noise", "accel_noise", "yaw_rate_noise")
+    bias = ("wheel_speed_scale", "accel_bias", "yaw_rate_bias")
+    tbl = c.table(value, "ego_sensors", [*noise, *bias, "seed"])
+    values = {k: c.number(tbl, k, "ego_sensors", 0.0, lo=0.0, hi=5.0) for k in noise}
+    values.update({k: c.number(tbl, k, "ego_sensors", 0.0, lo=-1.0, hi=1.0) for k in bias})
+    seed = c.integer(tbl, "seed", "ego_sensors", 1, 0, 2**31 - 1)
+    return EgoSensorSpec(**values, seed=seed)
+
+
 def _sensor(c: _Checker, value: Any) -> SensorSpec:
     keys = ["range", "fov", "noise_position", "noise_speed", "latency", "dropout", "seed"]
     tbl = c.table(value, "sensor", keys)
@@ -555,6 +571,8 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         "dropout": s.sensor.dropout,
         "seed": s.sensor.seed,
     }
+    if not s.ego_sensors.ideal:
+        doc["ego_sensors"] = dataclasses.asdict(s.ego_sensors)
     if s.driver is not None:
         a = s.driver.action
         doc["driver"] = {
