@@ -262,8 +262,9 @@ def test_a_run_worse_than_braking_is_marked_in_the_report(tmp_path: Path, capsys
     from mil.campaign.store import Store
 
     (row,) = Store(db).rows()
-    # 25 m/s into a car at 18 m/s without braking: the impact is at the 7 m/s difference
-    assert row.kpis["collision"] and row.kpis["impact_speed"] == pytest.approx(7.0, abs=0.1)
+    # 25 m/s into a car at 18 m/s without braking: at most the 7 m/s difference (the ego only
+    # coasts, drag and rolling resistance take a little of it)
+    assert row.kpis["collision"] and 5.0 < row.kpis["impact_speed"] <= 7.0
     assert row.kpis["ref_brake"]["collision"] is False  # full braking from its trigger does not
     html = report.read_text(encoding="utf-8")
     assert "<th>worse than braking</th><td>1</td>" in html
