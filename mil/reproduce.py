@@ -65,9 +65,7 @@ _WHY_TTC = (
 )
 _WHY_AY = (
     "peak lateral acceleration of our 14-DOF plant (IMU, body frame) over the whole run, the "
-    "return to the lane included; the paper's comes from its own vehicle model and planner "
-    "weights; our evasions aim for 0.5 m clearance where the corridor allows (issue 14), "
-    "which asks for more lateral motion than the paper's path along the corridor's edge"
+    "return to the lane included; the paper's comes from its own vehicle model and planner weights"
 )
 _WHY_BOUND = "the paper gives an upper bound ('less than'); ours is the maximum while steering"
 _WHY_FINAL = (
