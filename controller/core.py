@@ -6,11 +6,15 @@ and runs with any implementation. What each mode commands:
 
 - normal, warning: keep the lane (a lane-keeping plan to the lane centre, from where the ego
   is within `lane_return_ay` after a manoeuvre) and hold the speed;
-- brake: ``-a_min``; full brake and pre-crash: ``-a_max``; both keep the lane;
+- brake: ``-a_min``; full brake: ``-a_max`` while that avoids, else the full demand
+  (`full_demand`, the brake system's full range, which the ABS turns into the road's limit);
+  pre-crash: the full demand; all keep the lane;
 - steer: follow the planner's path, replanned every `replan_period` (the planner's `replan`
   when it has one, which continues the chosen evasion, else `plan`) with the current targets,
   and ``-steer_decel`` capped by the longitudinal share of the friction circle that the plan's
-  lateral acceleration leaves at this moment;
+  lateral acceleration leaves at this moment; against a car cutting in (a vehicle moving with
+  the ego and closing across the road when the evasion starts) the whole of that share, since
+  braking opens the gap as the evasion does (issue 14);
 - standstill hold: ``-hold_decel``, the steering wheel held where it is;
 - driver: no automatic command (steering wheel where the driver has it, no brake, no torque);
   the motion controllers are reset when the system takes over again.
@@ -22,7 +26,7 @@ models are not defined at standstill).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.polynomial import polynomial as P
@@ -45,6 +49,7 @@ from controller.types import (
     LateralTracker,
     LongitudinalTracker,
     Mode,
+    ObjectClass,
     Plan,
     PlanResult,
     RoadInfo,
@@ -147,6 +152,18 @@ def lane_keeping_plan(
     )
 
 
+def _cuts_in(risk: RiskAssessment, y_ego: float, cfg: DecisionConfig) -> bool:
+    """Whether the evasion's threat is a vehicle moving with the ego and closing across the road
+    (a cut-in): braking during that evasion opens the gap as well."""
+    worst = risk.worst
+    if worst is None:
+        return False
+    tg = worst.target
+    vehicle = tg.cls in (ObjectClass.CAR, ObjectClass.TRUCK)
+    closing = (tg.y - y_ego) * tg.vy < 0.0 and abs(tg.vy) >= cfg.crossing_speed
+    return vehicle and tg.vx > cfg.stationary_speed and closing
+
+
 def _check_finite(where: str, **values: float) -> None:
     for name, value in values.items():
         if not math.isfinite(value):
@@ -185,6 +202,9 @@ class Controller:
         self._t: float | None = None
         self._lane: int | None = None
         self._evasion: Plan | None = None
+        self._origin = 0  # the lane an evasion started from
+        self._brake_in_evasion = False  # brake with the friction circle's rest while steering
+        self._threat_id: int | None = None  # the track the evasion started for
         self._plan_t = 0.0
         self._left_plan_end = False
         self._keep: Plan | None = None
@@ -204,11 +224,22 @@ class Controller:
         selection = self._selector.select(tracks, ego)
         v_ego = ego_speed_along_road(ego)
         threats = [th.target for th in selection.threats]
-        risk = assess_risk(threats, v_ego, road.mu_estimate, self._cfg, max(-ego.ax, 0.0))
+        band = 0.5 * self._vehicle.width + self._cfg.corridor_margin
+        risk = assess_risk(
+            threats, v_ego, road.mu_estimate, self._cfg, max(-ego.ax, 0.0), (ego.y, band)
+        )
         if self._lane is None:
             self._lane = self._lane_of(ego.y, road)
         previous = self._machine.mode
         steer_done = previous is Mode.STEER and self._steer_done(ego)
+        extra: dict[str, float] = {}
+        replan_failed = threat_gone = False
+        if previous is Mode.STEER and not steer_done:
+            if ego.t - self._plan_t >= self._cfg.replan_period - 1e-9:
+                feasible = self._replan(ego, selection, road)
+                extra["replan_feasible"] = float(feasible)
+                replan_failed = not feasible
+            threat_gone = self._threat_gone(ego, selection, road)
         decision = self._machine.step(
             ego.t,
             risk,
@@ -216,12 +247,17 @@ class Controller:
             v_ego,
             steer_done,
             lambda: self._planner.plan(ego, selection.targets, road),
+            replan_failed,
+            threat_gone,
         )
         mode = decision.mode
-        extra: dict[str, float] = {}
+        if mode is Mode.STEER and decision.plan_result is not None:
+            if previous is not Mode.STEER:
+                self._origin = self._lane
+                self._brake_in_evasion = _cuts_in(risk, ego.y, self._cfg)
+                self._threat_id = risk.worst.target.track_id if risk.worst else None
+            self._start_evasion(decision.plan_result, ego.t)
         if mode is not previous:
-            if mode is Mode.STEER and decision.plan_result is not None:
-                self._start_evasion(decision.plan_result, ego.t)
             if previous in (Mode.STEER, Mode.DRIVER):
                 self._evasion = None
                 self._lane = self._lane_of(ego.y, road)
@@ -229,8 +265,6 @@ class Controller:
             if previous is Mode.DRIVER:
                 self._lateral.reset()
                 self._longitudinal.reset()
-        elif mode is Mode.STEER and ego.t - self._plan_t >= self._cfg.replan_period - 1e-9:
-            extra["replan_feasible"] = float(self._replan(ego, selection, road))
         command, a_target, ax_limit, plan, lateral = self._command(
             mode, decision.standstill_hold, ego, road, risk, v_ego
         )
@@ -288,6 +322,20 @@ class Controller:
             return True
         return False
 
+    def _threat_gone(self, ego: EgoState, selection: TargetSelection, road: RoadInfo) -> bool:
+        """No threat on the ego's path nor on its original lane, and the evasion's own threat
+        went away before the ego had passed it (once passed, the lane change runs to its end)."""
+        if selection.threats or self._origin_threatened(ego, selection, road):
+            return False
+        own = [t for t in selection.targets if t.track_id == self._threat_id]
+        return not own or own[0].gap > -self._vehicle.length
+
+    def _origin_threatened(self, ego: EgoState, selection: TargetSelection, road: RoadInfo) -> bool:
+        """Whether a target would threaten the ego back on the lane its evasion started from."""
+        y = self._origin * road.lane_width
+        back = replace(ego, y=y, yaw=0.0, vy=0.0, vx=ego_speed_along_road(ego))
+        return self._selector.in_path(selection.targets, back)
+
     def _steer_done(self, ego: EgoState) -> bool:
         """The lane change is over: the plan has run out, or the ego has settled at its end."""
         plan = self._evasion
@@ -341,13 +389,17 @@ class Controller:
             plan = self._evasion
             ay_now = float(np.interp(ego.t, plan.t, np.abs(plan.ay)))
             ax_limit = math.sqrt(max(mu_g**2 - ay_now**2, 0.0))
-            a_target = -min(cfg.steer_decel, ax_limit)
+            a_target = -(ax_limit if self._brake_in_evasion else min(cfg.steer_decel, ax_limit))
         else:
             lane_centre = self._lane * road.lane_width
             plan = self._lane_keeping(ego, lane_centre, road.lane_width)
             ax_limit = mu_g
-            decel = {Mode.BRAKE: risk.a_min, Mode.FULL_BRAKE: risk.a_max, Mode.PRECRASH: risk.a_max}
+            full = cfg.full_demand
+            a_max = risk.a_max if risk.braking_avoids(0.0) else full
+            decel = {Mode.BRAKE: risk.a_min, Mode.FULL_BRAKE: a_max, Mode.PRECRASH: full}
             a_target = -decel.get(mode, 0.0)
+            if -a_target > ax_limit:  # the full demand: the ABS holds the road's limit
+                ax_limit = -a_target
         if hold:
             a_target = -cfg.hold_decel
         errors = (0.0, 0.0)
@@ -361,6 +413,8 @@ class Controller:
         _check_finite("longitudinal tracker output", brake_decel=brake, drive_torque=torque)
         if brake < 0.0:
             raise ValueError(f"longitudinal tracker returned a negative brake demand {brake}")
+        if not hold and -a_target >= cfg.full_demand:
+            brake, torque = cfg.full_demand, 0.0  # the full demand, no PI trimming
         return ActuatorCommand(steering, brake, torque), a_target, ax_limit, plan, errors
 
     def _diagnostics(
@@ -378,6 +432,8 @@ class Controller:
         extra.update(
             a_min=risk.a_min,
             a_max=risk.a_max,
+            brake_gap=risk.brake_gap,
+            limit_gap=risk.limit_gap,
             ax_limit=ax_limit,
             level=float(risk.level),
             release_level=float(risk.release_level),

@@ -11,6 +11,7 @@ and `ego.vehicle` may name a vehicle file (`.toml`, relative to the scenario fil
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import re
 import tomllib
@@ -21,6 +22,7 @@ from typing import Any
 
 import tomli_w
 
+from mil.ego_measurement import EgoSensorSpec
 from mil.errors import UserError
 from models.actors import (
     ACTOR_TYPES,
@@ -95,6 +97,7 @@ class Scenario:
     ego: EgoSpec
     actors: tuple[ActorSpec, ...] = ()
     sensor: SensorSpec = SensorSpec()
+    ego_sensors: EgoSensorSpec = EgoSensorSpec()
     driver: DriverSpec | None = None
     scenery: tuple[Scenery, ...] = ()
     primary: str | None = None  # the actor `final_gap` and the driver's gap refer to
@@ -514,6 +517,7 @@ def scenario_from_dict(
             "ego",
             "actor",
             "sensor",
+            "ego_sensors",
             "driver",
             "scenery",
             "plant",
@@ -550,6 +554,7 @@ def scenario_from_dict(
         ego=ego,
         actors=actors,
         sensor=_sensor(c, top.get("sensor", {})),
+        ego_sensors=_ego_sensors(c, top.get("ego_sensors", {})),
         driver=_driver(c, top["driver"]) if "driver" in top else None,
         scenery=_scenery(c, top),
         primary=primary,
@@ -565,7 +570,14 @@ def _mu(c: _Checker, tbl: dict[str, Any], key: str, path: str, default: Any) -> 
 
 
 def _road(c: _Checker, value: Any) -> RoadSpec:
-    allowed = ["lane_width", "lanes_left", "lanes_right", "friction", "friction_zone"]
+    allowed = [
+        "lane_width",
+        "lanes_left",
+        "lanes_right",
+        "friction",
+        "friction_zone",
+        "friction_estimate",
+    ]
     tbl = c.table(value, "road", allowed)
     zones = []
     for i, z in enumerate(c.array_of_tables(tbl, "friction_zone", "road")):
@@ -582,6 +594,7 @@ def _road(c: _Checker, value: Any) -> RoadSpec:
         lanes_right=c.integer(tbl, "lanes_right", "road", 0, 0, 6),
         friction=_mu(c, tbl, "friction", "road", 1.0),
         friction_zones=tuple(zones),
+        friction_estimate=c.number(tbl, "friction_estimate", "road", 1.0, lo=0.1, hi=3.0),
     )
 
 
@@ -888,6 +901,17 @@ def _sync(c: _Checker, value: Any, path: str) -> Sync:
     )
 
 
+def _ego_sensors(c: _Checker, value: Any) -> EgoSensorSpec:
+    """The `[ego_sensors]` table: noise and bias of the ego's wheel speeds and IMU."""
+    noise = ("wheel_speed_noise", "accel_noise", "yaw_rate_noise")
+    bias = ("wheel_speed_scale", "accel_bias", "yaw_rate_bias")
+    tbl = c.table(value, "ego_sensors", [*noise, *bias, "seed"])
+    values = {k: c.number(tbl, k, "ego_sensors", 0.0, lo=0.0, hi=5.0) for k in noise}
+    values.update({k: c.number(tbl, k, "ego_sensors", 0.0, lo=-1.0, hi=1.0) for k in bias})
+    seed = c.integer(tbl, "seed", "ego_sensors", 1, 0, 2**31 - 1)
+    return EgoSensorSpec(**values, seed=seed)
+
+
 def _sensor(c: _Checker, value: Any) -> SensorSpec:
     keys = ["range", "fov", "noise_position", "noise_speed", "latency", "dropout", "seed"]
     tbl = c.table(value, "sensor", keys)
@@ -1014,6 +1038,8 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         "lanes_right": s.road.lanes_right,
         "friction": s.road.friction,
     }
+    if s.road.friction_estimate != 1.0:
+        road["friction_estimate"] = s.road.friction_estimate
     if s.road.friction_zones:
         road["friction_zone"] = [
             {"x_start": z.x_start, "x_end": z.x_end, "mu": z.mu} for z in s.road.friction_zones
@@ -1039,6 +1065,8 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         "dropout": s.sensor.dropout,
         "seed": s.sensor.seed,
     }
+    if not s.ego_sensors.ideal:
+        doc["ego_sensors"] = dataclasses.asdict(s.ego_sensors)
     if s.driver is not None:
         a = s.driver.action
         doc["driver"] = {

@@ -248,11 +248,14 @@ def test_every_paper_run_carries_its_braking_reference(fmu_path, capsys, tmp_pat
 
 
 @pytest.mark.req("WIF-005")
-def test_cut_in_is_reported_worse_than_braking(tmp_path: Path, capsys) -> None:
+def test_a_run_worse_than_braking_is_marked_in_the_report(tmp_path: Path, capsys) -> None:
+    # the controller now brakes for this cut-in (issue 14, TRF tests); a runner whose controller
+    # commits to steering and never brakes is worse than braking by construction
     cut_in = REPO / "mil_tests" / "scenarios" / "cut-in-25-18.toml"
     spec = tmp_path / "cut-in.toml"
     spec.write_text(
-        f'name = "cut-in"\nkpis = ["collision", "impact_speed"]\n[[sweep]]\nname = "cut-in"\n'
+        f'name = "cut-in"\nrunner = "never_brakes:run"\nkpis = ["collision", "impact_speed"]\n'
+        f'[[sweep]]\nname = "cut-in"\n'
         f'scenario = "{cut_in}"\ngrid = {{ "ego.speed" = {{ values = [25.0] }} }}\n',
         encoding="utf-8",
     )
@@ -263,7 +266,9 @@ def test_cut_in_is_reported_worse_than_braking(tmp_path: Path, capsys) -> None:
     from mil.campaign.store import Store
 
     (row,) = Store(db).rows()
-    assert row.kpis["collision"] and row.kpis["impact_speed"] > 5.0  # the controller still hits
+    # 25 m/s into a car at 18 m/s without braking: at most the 7 m/s difference (the ego only
+    # coasts, drag and rolling resistance take a little of it)
+    assert row.kpis["collision"] and 5.0 < row.kpis["impact_speed"] <= 7.0
     assert row.kpis["ref_brake"]["collision"] is False  # full braking from its trigger does not
     assert set(row.kpis) == {"collision", "impact_speed", "ref_brake"}  # kept beside `kpis`
     html = report.read_text(encoding="utf-8")
