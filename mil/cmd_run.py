@@ -41,7 +41,7 @@ def _run(args: argparse.Namespace) -> int:
     from mil import provenance
     from mil.fmu_notice import ensure_fmu
     from mil.results import make_out_dir
-    from mil.runner import make_controller, run_scenario
+    from mil.runner import make_controller, plant_spec, run_scenario
 
     overrides = parse_set(args.set)
     if args.ego:
@@ -50,7 +50,9 @@ def _run(args: argparse.Namespace) -> int:
     out = make_out_dir(Path(args.out) if args.out else Path("results") / scenario.name)
     controller = make_controller(args.profile)
     fmu = ensure_fmu()
-    record = provenance.record(args.argv, profile=args.profile, scenario=scenario, fmu=fmu)
+    spec = plant_spec(scenario)  # a scenario's own plant FMU is the one that ran
+    plant_fmu = spec.fmu if spec is not None else fmu
+    record = provenance.record(args.argv, profile=args.profile, scenario=scenario, fmu=plant_fmu)
     result = run_scenario(
         scenario,
         fmu_path=fmu,

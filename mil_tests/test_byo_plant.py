@@ -215,3 +215,17 @@ def test_an_fmi3_plant_fmu_in_the_loop(builtin_plant, tmp_path, name):
     assert without_wall_time(result) == without_wall_time(reference)
     for channel, values in reference.timeseries.items():
         assert np.array_equal(result.timeseries[channel], values, equal_nan=True), channel
+
+
+@pytest.mark.req("BYO-003")
+def test_run_json_names_the_plant_fmu_that_ran(renamed_fmu, tmp_path) -> None:
+    """The provenance of a run on the user's plant is that FMU, not the built-in one."""
+    import hashlib
+    import json
+
+    path = scenario_file(tmp_path, "stationary-low", plant_table(renamed_fmu))
+    out = tmp_path / "run"
+    assert main(["run", str(path), "--out", str(out), "--no-plots", "--no-reference"]) == 0
+    fmu = json.loads((out / "run.json").read_text())["fmu"]
+    assert fmu["path"] == str(renamed_fmu.resolve())
+    assert fmu["sha256"] == hashlib.sha256(renamed_fmu.read_bytes()).hexdigest()
