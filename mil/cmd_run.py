@@ -43,10 +43,7 @@ def _run(args: argparse.Namespace) -> int:
     from mil.results import make_out_dir
     from mil.runner import make_controller, plant_spec, run_scenario
 
-    overrides = parse_set(args.set)
-    if args.ego:
-        overrides["osc.ego"] = args.ego
-    scenario = load_scenario(args.scenario, overrides)
+    scenario = scenario_from_args(args)
     out = make_out_dir(Path(args.out) if args.out else Path("results") / scenario.name)
     controller = make_controller(args.profile)
     fmu = ensure_fmu()
@@ -116,13 +113,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     return verdict(not any(r["note"].startswith(NOT_MET_NOTES) for r in report.rows), args)
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("run", help="run one scenario (a built-in name, TOML or .xosc)")
-    p.add_argument(
-        "scenario", metavar="SCENARIO", help="built-in name (see `mil scenarios`) or file"
-    )
-    p.add_argument("--out", metavar="DIR", help="result folder (default results/<name>)")
-    p.add_argument("--json", action="store_true", help="print the KPIs as one JSON object")
+def add_scenario_options(p: argparse.ArgumentParser) -> None:
+    """`--set` and `--ego`, for every command that runs one scenario."""
     p.add_argument(
         "--set",
         action="append",
@@ -134,6 +126,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--ego", metavar="NAME", help="OpenSCENARIO: the ego entity (default Ego, ego or hero)"
     )
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    """The scenario `args.scenario` with the `add_scenario_options` overrides applied."""
+    overrides = parse_set(args.set)
+    if args.ego:
+        overrides["osc.ego"] = args.ego
+    return load_scenario(args.scenario, overrides)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("run", help="run one scenario (a built-in name, TOML or .xosc)")
+    p.add_argument(
+        "scenario", metavar="SCENARIO", help="built-in name (see `mil scenarios`) or file"
+    )
+    p.add_argument("--out", metavar="DIR", help="result folder (default results/<name>)")
+    p.add_argument("--json", action="store_true", help="print the KPIs as one JSON object")
+    add_scenario_options(p)
     p.add_argument(
         "--profile", default="paper", metavar="NAME", help="controller profile (default paper)"
     )

@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from mil.scenario import load_scenario, parse_set
+from mil.cmd_run import add_scenario_options, scenario_from_args
 
 OUTPUTS = ["whatif_topview.png", "whatif_topview.svg", "whatif.json", "run.json"]
 
@@ -19,10 +19,7 @@ def _whatif(args: argparse.Namespace) -> int:
     from mil.runner import make_controller, start_plant
     from mil.whatif.session import parse_branches, whatif
 
-    overrides = parse_set(args.set)
-    if args.ego:
-        overrides["osc.ego"] = args.ego
-    scenario = load_scenario(args.scenario, overrides)
+    scenario = scenario_from_args(args)
     branches = parse_branches(args.branches)
     controller = make_controller(args.profile)
     out = out_dir(Path(args.out) if args.out else Path("results") / "whatif" / scenario.name)
@@ -78,15 +75,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--branches", metavar="a,b,...", help="branches to play (default all)")
     p.add_argument("--out", metavar="DIR", help="output folder (default results/whatif/<name>)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="K=V",
-        help="override a scenario value (param.NAME=V: an OpenSCENARIO parameter)",
-    )
     p.add_argument("--profile", default="paper", metavar="NAME", help="controller profile")
-    p.add_argument(
-        "--ego", metavar="NAME", help="OpenSCENARIO: the ego entity (default Ego, ego or hero)"
-    )
+    add_scenario_options(p)
     p.set_defaults(func=_whatif)

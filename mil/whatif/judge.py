@@ -9,7 +9,7 @@ from typing import Any
 from mil.loop import Recording
 from mil.whatif.branches import Brancher
 from mil.whatif.criticality import criticality as measure
-from mil.whatif.reference import ref_brake
+from mil.whatif.reference import ref_brake, trigger_step
 from mil.whatif.timeline import Timeline
 
 CRITICALITY_KPIS = ("ttb", "tts")
@@ -34,8 +34,7 @@ def judge_against_forks(
         if unknown:
             raise ValueError(f"unknown criticality measure(s) {unknown}; known: ttb, tts")
         trigger = kpis.get("trigger")
-        k_trigger = None if trigger is None else round(trigger["t"] / timeline.h)
-        c = measure(timeline, k_trigger, brancher, criticality)
+        c = measure(timeline, trigger_step(kpis, timeline.h), brancher, criticality)
         if "ttb" in criticality:
             out["ttb"] = c.ttb
             out["ttb_margin"] = None if c.ttb is None or trigger is None else c.ttb - trigger["t"]

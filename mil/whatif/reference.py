@@ -25,13 +25,18 @@ def first_tracked(rec: Recording, actor: str) -> int | None:
     return int(seen[0]) if seen.size else None
 
 
+def trigger_step(kpis: dict[str, Any], h: float) -> int | None:
+    """The communication step of the run's trigger (first braking or steering cycle), or None."""
+    trigger = kpis.get("trigger")
+    return None if trigger is None else round(trigger["t"] / h)
+
+
 def reference_instant(kpis: dict[str, Any], rec: Recording, h: float) -> tuple[int, str] | None:
     """(step, basis) of the reference fork: the trigger, or the colliding object's first
     tracking when that came after it; None without a trigger."""
-    trigger = kpis.get("trigger")
-    if trigger is None:
+    k = trigger_step(kpis, h)
+    if k is None:
         return None
-    k = round(trigger["t"] / h)
     contact = kpis.get("contact")
     if contact is not None:
         k_seen = first_tracked(rec, contact["actor"])

@@ -13,7 +13,7 @@ from mil.loop import EgoGeometry, Fork, Loop, LoopConfig
 from mil.scenario import Scenario
 from mil.whatif.branches import BRANCH_NAMES, Brancher, Outcome, best
 from mil.whatif.criticality import Criticality, criticality
-from mil.whatif.reference import first_tracked
+from mil.whatif.reference import first_tracked, trigger_step
 from mil.whatif.timeline import run_recorded
 
 
@@ -68,13 +68,13 @@ def parse_branches(text: str | None) -> tuple[str, ...]:
 def fork_step(at: str, kpis: dict[str, Any], rec: Any, scenario: Scenario, h: float) -> tuple:
     """(step, basis) of `--at trigger|detect|T` in the recorded run, or a UserError."""
     if at == "trigger":
-        trigger = kpis.get("trigger")
-        if trigger is None:
+        k = trigger_step(kpis, h)
+        if k is None:
             raise UserError(
                 "--at trigger: the run has no trigger (the controller never braked or steered); "
                 "use --at detect or a time in seconds"
             )
-        return round(trigger["t"] / h), "trigger"
+        return k, "trigger"
     if at == "detect":
         primary = scenario.primary_actor
         k = first_tracked(rec, primary.name) if primary is not None else None
@@ -111,7 +111,5 @@ def whatif(
     brancher = Brancher(plant, PlantInputs, plant.vehicle)
     fork = timeline.fork_at(k, plant, PlantInputs)
     outcomes = tuple(brancher.reference(fork, n, timeline.commands) for n in branches)
-    trigger = kpis.get("trigger")
-    k_trigger = None if trigger is None else round(trigger["t"] / timeline.h)
-    crit = criticality(timeline, k_trigger, brancher, ("ttb", "tts"))
+    crit = criticality(timeline, trigger_step(kpis, timeline.h), brancher, ("ttb", "tts"))
     return WhatIf(scenario, geometry, kpis, fork, basis, outcomes, crit)
