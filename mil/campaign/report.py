@@ -3,7 +3,8 @@
 Summary; outcome maps over two parameters (one panel per friction value) with the physical
 limits of `mil.campaign.limits` drawn over them when the axes are ego speed and a gap; the KPI
 distributions; the envelope table of an envelope campaign; per sweep, the runs worse than full
-braking from their trigger (`mil.whatif.reference`); and the failing runs with their
+braking from their trigger (`mil.whatif.reference`), the collisions, interventions and the
+evasions' clearance (`mil.campaign.against_braking`); and the failing runs with their
 parameters and the command that re-runs one with plots. What each map shows is also embedded as
 JSON (`<script id="outcome-maps">`) so that a reader, or a test, can check it against the data.
 """
@@ -22,7 +23,7 @@ from matplotlib.figure import Figure
 
 from common.errors import UserError
 from mil import pages
-from mil.campaign import envelope
+from mil.campaign import against_braking, envelope
 from mil.campaign.outcome import is_number
 from mil.campaign.spec import Campaign
 from mil.campaign.store import RunRow, Store
@@ -298,17 +299,11 @@ def _failures(rows: list[RunRow]) -> list[dict[str, Any]]:
 
 
 def _against_braking(rows: list[RunRow]) -> dict[str, Any]:
-    """Per sweep: runs, runs with a braking reference, runs worse than braking; and those runs."""
-    per: dict[str, list[int]] = {}
+    """Per sweep the outcome against braking and the evasions' clearance; the runs worse."""
     worse = []
     for r in rows:
         kpis = r.kpis or {}
-        counts = per.setdefault(r.sweep, [0, 0, 0])
-        counts[0] += 1
-        if kpis.get("ref_brake") is not None:
-            counts[1] += 1
         if worse_than_braking(kpis):
-            counts[2] += 1
             ref = kpis["ref_brake"]
             hit = f"hits at {ref['impact_speed']:.2f} m/s" if ref["collision"] else "avoids"
             worse.append(
@@ -320,9 +315,11 @@ def _against_braking(rows: list[RunRow]) -> dict[str, Any]:
                     "basis": ref["basis"],
                 }
             )
+    table = against_braking.per_sweep((r.sweep, r.kpis or {}) for r in rows)
     return {
-        "any_reference": any(c[1] for c in per.values()),
-        "per_sweep": list(per.items()),
+        "any_reference": any(o.with_reference for o in table),
+        "per_sweep": table,
+        "clearance_aim": against_braking.CLEARANCE_AIM,
         "worse": worse,
     }
 
