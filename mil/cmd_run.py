@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from common.errors import UserError
 from mil.exit_codes import add_no_fail, verdict
 
 if TYPE_CHECKING:
@@ -43,9 +44,13 @@ def summary_lines(kpis: dict) -> str:
 def _run(args: argparse.Namespace) -> int:
     from mil import provenance
     from mil.fmu_notice import ensure_fmu
-    from mil.results import make_out_dir
+    from mil.results import make_out_dir, mdf_available
     from mil.runner import make_controller, plant_spec, run_scenario
 
+    if args.mf4 and not mdf_available():
+        raise UserError(
+            "--mf4: asammdf is not installed; install the mdf extra (pip install asammdf)"
+        )
     scenario = scenario_from_args(args)
     out = make_out_dir(Path(args.out) if args.out else Path("results") / scenario.name)
     controller = make_controller(args.profile)
@@ -61,6 +66,7 @@ def _run(args: argparse.Namespace) -> int:
         plots=not args.no_plots,
         reference=not args.no_reference,
         provenance=record,
+        mf4=args.mf4,
     )
     for note in result.notes:
         print(f"mil: note: {note}", file=sys.stderr)
@@ -155,6 +161,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--profile", default="paper", metavar="NAME", help="controller profile (default paper)"
     )
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument(
+        "--mf4",
+        action="store_true",
+        help="also write timeseries.mf4 (ASAM MDF4, needs asammdf; costs about 1 s of imports)",
+    )
     p.add_argument(
         "--no-reference",
         action="store_true",

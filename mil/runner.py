@@ -78,6 +78,7 @@ def run_scenario(
     reference: bool = True,
     criticality: tuple[str, ...] = (),
     provenance: Mapping[str, Any] | None = None,
+    mf4: bool | None = None,
 ) -> RunResult:
     """Run `scenario` in closed loop on the plant FMU with the controller of `profile`.
 
@@ -87,7 +88,7 @@ def run_scenario(
     `ref_brake` (full braking forked from the trigger, see `mil.whatif.reference`);
     `criticality` may ask for `ttb` and `tts`. With `out_dir` the run's files (and with
     `plots`, its figures) are written there (see `mil.results`), `provenance` into its
-    `run.json`.
+    `run.json`; `mf4` says whether `timeseries.mf4` is written (None: when asammdf is installed).
     """
     from models.plant import PlantInputs
 
@@ -105,7 +106,7 @@ def run_scenario(
         kpis.update(judge_against_forks(kpis, rec, timeline, plant, reference, criticality))
     files: list[Path] = []
     if out_dir is not None:
-        files = save_run(out_dir, scenario, kpis, rec, geometry, plots, provenance)
+        files = save_run(out_dir, scenario, kpis, rec, geometry, plots, provenance, mf4)
     notes = tuple(getattr(plant, "notes", ()))
     return RunResult(scenario, kpis, rec, geometry, out_dir, tuple(files), cpu, notes)
 
@@ -153,10 +154,13 @@ def save_run(
     geometry: EgoGeometry,
     plots: bool = True,
     provenance: Mapping[str, Any] | None = None,
+    mf4: bool | None = None,
 ) -> list[Path]:
     from mil.results import write_run
 
-    files = write_run(out_dir, scenario, kpis, rec.channels, rec.data, provenance=provenance)
+    files = write_run(
+        out_dir, scenario, kpis, rec.channels, rec.data, mdf=mf4, provenance=provenance
+    )
     if plots:
         from mil.plots import plot_run
 
