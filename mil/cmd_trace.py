@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 from common.errors import UserError
-from mil.catalog import catalog_exists, load_catalog
 from mil.exit_codes import add_no_fail, verdict
 from mil.outputs import out_dir
 
@@ -21,6 +20,8 @@ CHECKOUT_CATALOG = Path(__file__).resolve().parents[1] / DEFAULT_CATALOG
 def find_catalog(given: str | None) -> Path:
     """--catalog, else $MIL_REQ_CATALOG, else ./mil_tests/requirements.toml, else the catalog of
     the checkout the bench runs from; a message saying how to point at one when none exists."""
+    from mil.catalog import catalog_exists  # pydantic: imported only by the command that reads it
+
     if given is not None:
         return Path(given)
     if os.environ.get(CATALOG_ENV):
@@ -37,6 +38,7 @@ def find_catalog(given: str | None) -> Path:
 
 def _command(args: argparse.Namespace) -> int:
     from mil import trace
+    from mil.catalog import load_catalog
 
     junit = Path(args.junit)
     catalog = load_catalog(find_catalog(args.catalog))

@@ -1,5 +1,6 @@
-"""Single-run start-up of issue 18: `mil run --no-plots` imports neither the MDF4 writer nor the
-plotting library, and writes the MF4 file only when `--mf4` asks for it."""
+"""Start-up of issue 18: `mil run --no-plots` imports neither the MDF4 writer nor the
+plotting library, and writes the MF4 file only when `--mf4` asks for it; `--help` imports no
+pydantic (only `mil trace` reads the requirements catalog with it)."""
 
 from __future__ import annotations
 
@@ -82,3 +83,22 @@ def test_mf4_without_asammdf_is_one_line_naming_the_option(tmp_path: Path) -> No
     assert len(lines) == 1 and lines[0].startswith("mil: error: --mf4:"), done.stderr
     assert "asammdf" in lines[0]
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.req("PRP-004")
+@pytest.mark.parametrize("command", ["", "run", "trace", "bench"])
+def test_help_imports_no_pydantic(command: str) -> None:
+    argv = ["--help"] if not command else [command, "--help"]
+    code = (
+        "import contextlib, io, json, sys\nimport mil.cli\n"
+        "with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):\n"
+        f"    mil.cli.main({argv!r})\n"
+        "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    done = subprocess.run(
+        [sys.executable, "-c", code], env=env, cwd=ROOT, capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    loaded = set(json.loads(done.stdout.splitlines()[-1]))
+    assert not loaded & {"pydantic", "pydantic_core", "numpy"}, sorted(loaded)
