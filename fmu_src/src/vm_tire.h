@@ -41,16 +41,16 @@ static inline VmTireForce vm_tire_forces(double kappa, double alpha, double d_x,
     const double sx = kappa * b_x / x_pk_x;
     const double sy = alpha * b_y / x_pk_y;
     const double s = sqrt(sx * sx + sy * sy);
-    double gx, gy;
-    if (s > 1e-12) {
-        gx = vm_mf_shape(x_pk_x * s, c_x, e_x) / s;
-        gy = vm_mf_shape(x_pk_y * s, c_y, e_y) / s;
-    } else {
-        gx = c_x * x_pk_x;
-        gy = c_y * x_pk_y;
-    }
+    const double gx = s > 1e-12 ? vm_mf_shape(x_pk_x * s, c_x, e_x) / s : c_x * x_pk_x;
     f.fx = d_x * gx * sx;
-    f.fy = d_y * gy * sy;
+    if (sy == 0.0) {
+        /* No lateral slip (straight running): gy > 0 and finite, so d_y * gy * sy is the same
+         * signed zero as d_y * sy; the lateral curve is not evaluated. */
+        f.fy = d_y * sy;
+    } else {
+        const double gy = s > 1e-12 ? vm_mf_shape(x_pk_y * s, c_y, e_y) / s : c_y * x_pk_y;
+        f.fy = d_y * gy * sy;
+    }
     f.kx_sec = d_x * gx * b_x / x_pk_x;
     return f;
 }
