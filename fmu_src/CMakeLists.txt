@@ -44,6 +44,9 @@ add_custom_command(
     COMMENT "Generating the model descriptions and vm_variables.[ch] from variables.csv")
 
 set(WARNINGS -Wall -Wextra -Werror)
+# The model never reads errno: without it sqrt is the one correctly rounded instruction instead
+# of a call with an errno branch. IEEE results are unchanged (no -ffast-math, no -march).
+set(MODEL_FLAGS -fno-math-errno)
 
 # Checking builds (both off by default, so the FMU build is unchanged): VM_TESTS adds the C test
 # driver tests/fmi_driver.c, which dlopen()s the library; VM_SANITIZE instruments the library and
@@ -56,7 +59,7 @@ set(SANITIZE_FLAGS -fsanitize=address,undefined,float-cast-overflow -fno-omit-fr
 add_library(VehiclePlant SHARED ${MODEL_SOURCES} ${WRAPPER_SOURCES} ${GEN_DIR}/vm_variables.c)
 set_target_properties(VehiclePlant PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidden)
 target_include_directories(VehiclePlant PRIVATE src ${GEN_DIR} ${FMI_HEADERS_DIR})
-target_compile_options(VehiclePlant PRIVATE ${WARNINGS})
+target_compile_options(VehiclePlant PRIVATE ${WARNINGS} ${MODEL_FLAGS})
 target_link_libraries(VehiclePlant PRIVATE m)
 if(NOT APPLE)
     target_link_options(VehiclePlant PRIVATE -Wl,--no-undefined)
@@ -71,7 +74,7 @@ add_library(VehiclePlant3 SHARED ${MODEL_SOURCES} ${WRAPPER3_SOURCES} ${GEN_DIR}
 set_target_properties(VehiclePlant3 PROPERTIES PREFIX "" OUTPUT_NAME VehiclePlant
     LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fmi3 C_VISIBILITY_PRESET hidden)
 target_include_directories(VehiclePlant3 PRIVATE src ${GEN_DIR} ${FMI_HEADERS_DIR})
-target_compile_options(VehiclePlant3 PRIVATE ${WARNINGS})
+target_compile_options(VehiclePlant3 PRIVATE ${WARNINGS} ${MODEL_FLAGS})
 target_link_libraries(VehiclePlant3 PRIVATE m)
 if(NOT APPLE)
     target_link_options(VehiclePlant3 PRIVATE -Wl,--no-undefined)
@@ -83,8 +86,14 @@ endif()
 
 add_executable(vm_bench bench/vm_bench.c ${MODEL_SOURCES} ${GEN_DIR}/vm_variables.c)
 target_include_directories(vm_bench PRIVATE src ${GEN_DIR})
-target_compile_options(vm_bench PRIVATE ${WARNINGS})
+target_compile_options(vm_bench PRIVATE ${WARNINGS} ${MODEL_FLAGS})
 target_link_libraries(vm_bench PRIVATE m)
+
+# The host's one-call step (models/plant.py): SetReal, DoStep and GetReal through the FMU's own
+# functions in one call; not part of the FMU.
+add_library(vm_host_step SHARED host/vm_host_step.c)
+set_target_properties(vm_host_step PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidden)
+target_compile_options(vm_host_step PRIVATE ${WARNINGS})
 
 if(VM_TESTS)
     # The driver takes the GUID and the value references from the generated header, so it

@@ -37,7 +37,8 @@ class FmuBuildError(UserError):
 @dataclass(frozen=True)
 class FmuBuild:
     """The products of one build: the FMI 2.0 FMU and its extracted folder, the FMI 3.0 FMU of
-    the same model and variable table and its extracted folder, and the C benchmark program."""
+    the same model and variable table and its extracted folder, the C benchmark program and the
+    host's one-call step library (`fmu_src/host/`, used by `models.plant`)."""
 
     hash: str
     fmu: Path
@@ -45,6 +46,7 @@ class FmuBuild:
     bench: Path
     fmu3: Path
     unzipped3: Path
+    host_step: Path
 
     def fmu_of(self, fmi: int) -> Path:
         """The FMU of FMI version `fmi` (2 or 3)."""
@@ -89,6 +91,7 @@ def ensure_build(source_dir: Path = SOURCE_DIR) -> FmuBuild:
         bench=target / "vm_bench",
         fmu3=target / f"{MODEL_IDENTIFIER}-fmi3.fmu",
         unzipped3=target / f"{MODEL_IDENTIFIER}-fmi3",
+        host_step=target / "vm_host_step.so",
     )
     build_once(target, lambda work: _build(source_dir, work, build))
     return build
@@ -169,6 +172,7 @@ def _build(source_dir: Path, work: Path, build: FmuBuild) -> None:
     shutil.copy2(work / f"{MODEL_IDENTIFIER}.fmu", build.fmu)
     shutil.copy2(work / f"{MODEL_IDENTIFIER}-fmi3.fmu", build.fmu3)
     shutil.copy2(work / "vm_bench", build.bench)
+    shutil.copy2(work / "vm_host_step.so", build.host_step)
     for fmu, folder in ((build.fmu, build.unzipped), (build.fmu3, build.unzipped3)):
         with zipfile.ZipFile(fmu) as archive:
             archive.extractall(folder)

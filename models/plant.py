@@ -2,10 +2,11 @@
 
 The FMU is unzipped once per machine (by `models.fmu_build`), value-reference arrays and
 value buffers are built once per instance, and a step costs one fmi2SetReal, one fmi2DoStep and
-one fmi2GetReal. fmpy instantiates and sets up the FMU; the step calls the same three C functions
-through function pointers without argument types, on ctypes arguments made once, so that ctypes
-converts nothing per call. Inputs and outputs are typed frozen dataclasses; parameter sets (TOML
-files in `models/vehicles/`) and overrides are applied by FMU parameter name.
+one fmi2GetReal. fmpy instantiates and sets up the FMU; the step makes those three calls through
+the FMU's own functions in one foreign call (`fmu_src/host/vm_host_step.c`, built with the FMU),
+on a ctypes structure filled once, so that ctypes converts nothing per step. Inputs and outputs
+are typed frozen dataclasses; parameter sets (TOML files in `models/vehicles/`) and overrides
+are applied by FMU parameter name.
 Positions are the centre of gravity in the road frame (ISO 8855: x forward, y left, yaw
 counter-clockwise); per-wheel tuples are ordered (FL, FR, RL, RR).
 """
@@ -168,6 +169,39 @@ def _compile_make_outputs():
 
 
 _make_outputs = _compile_make_outputs()
+_pack_inputs = struct.Struct(f"={len(_INPUT_NAMES)}d").pack_into
+
+
+class _HostStep(ctypes.Structure):
+    """`VmHostStep` of fmu_src/host/vm_host_step.c: the three FMI functions, the instance, the
+    value references and buffers of one step, and its t and h."""
+
+    _fields_ = [
+        ("set_real", ctypes.c_void_p),
+        ("do_step", ctypes.c_void_p),
+        ("get_real", ctypes.c_void_p),
+        ("component", ctypes.c_void_p),
+        ("in_vr", ctypes.c_void_p),
+        ("n_in", ctypes.c_size_t),
+        ("inputs", ctypes.c_void_p),
+        ("out_vr", ctypes.c_void_p),
+        ("n_out", ctypes.c_size_t),
+        ("outputs", ctypes.c_void_p),
+        ("t", ctypes.c_double),
+        ("h", ctypes.c_double),
+    ]
+
+
+def _address(function) -> int:
+    return ctypes.cast(function, ctypes.c_void_p).value
+
+
+@lru_cache(maxsize=1)
+def _host_step_function():
+    """vm_host_step of the build of the current sources (built with the FMU), argtype-free."""
+    function = ctypes.CDLL(str(ensure_build().host_step)).vm_host_step
+    function.restype = ctypes.c_int
+    return function
 
 
 class Plant:
@@ -234,21 +268,23 @@ class Plant:
     # ---- setup ----
 
     def _bind_step_calls(self) -> None:
-        """fmi2SetReal, fmi2DoStep and fmi2GetReal as fresh function pointers without argtypes
-        (fmpy's carry argtypes, which convert every argument on every call), and their arguments
-        as ctypes objects made once; the step only updates the two doubles in place."""
+        """The one-call step: fmi2SetReal, fmi2DoStep and fmi2GetReal of this instance with its
+        input and output buffers, in a structure the step only updates t and h of."""
         dll = self._fmu.dll
-        self._step_set = dll["fmi2SetReal"]
-        self._step_do = dll["fmi2DoStep"]
-        self._step_get = dll["fmi2GetReal"]
-        for function in (self._step_set, self._step_do, self._step_get):
-            function.restype = ctypes.c_int
-        self._c_arg = ctypes.c_void_p(self._c)
-        self._n_in_arg = ctypes.c_size_t(len(_INPUT_NAMES))
-        self._n_out_arg = ctypes.c_size_t(self._n_out)
-        self._t_arg = ctypes.c_double()
-        self._h_arg = ctypes.c_double()
-        self._true_arg = ctypes.c_int(1)  # noSetFMUStatePriorToCurrentPoint
+        self._job = _HostStep(
+            set_real=_address(dll["fmi2SetReal"]),
+            do_step=_address(dll["fmi2DoStep"]),
+            get_real=_address(dll["fmi2GetReal"]),
+            component=self._c,
+            in_vr=ctypes.cast(self._in_vr, ctypes.c_void_p),
+            n_in=len(_INPUT_NAMES),
+            inputs=ctypes.cast(self._in_val, ctypes.c_void_p),
+            out_vr=ctypes.cast(self._out_vr, ctypes.c_void_p),
+            n_out=self._n_out,
+            outputs=ctypes.cast(self._out_val, ctypes.c_void_p),
+        )
+        self._job_ref = ctypes.byref(self._job)
+        self._host_step = _host_step_function()
 
     def _on_log(self, env, instance, status, category, message) -> None:
         self._messages.append(message.decode("utf-8", "replace") if message else "")
@@ -335,21 +371,26 @@ class Plant:
 
     def step(self, inputs: PlantInputs, h: float) -> PlantOutputs:
         """Holds `inputs` over [t, t+h] and returns the outputs at t+h."""
-        v = self._in_val
-        v[0] = inputs.steering_wheel_angle
-        v[1] = inputs.brake_decel
-        v[2] = inputs.drive_torque
-        v[3], v[4], v[5], v[6] = inputs.mu
-        c = self._c_arg
-        if self._step_set(c, self._in_vr, self._n_in_arg, v) > 1:
-            self._check(3, f"setting the inputs {inputs}")
-        self._t_arg.value = self._time
-        self._h_arg.value = h
-        if self._step_do(c, self._t_arg, self._h_arg, self._true_arg) > 1:
-            self._check(3, f"fmi2DoStep at t = {self._time}")
+        _pack_inputs(
+            self._in_val,
+            0,
+            inputs.steering_wheel_angle,
+            inputs.brake_decel,
+            inputs.drive_torque,
+            *inputs.mu,
+        )
+        job = self._job
+        job.t = self._time
+        job.h = h
+        failed = self._host_step(self._job_ref)
+        if failed:
+            what = (
+                f"setting the inputs {inputs}",
+                f"fmi2DoStep at t = {self._time}",
+                "fmi2GetReal",
+            )
+            self._check(3, what[failed - 1])
         self._time += h
-        if self._step_get(c, self._out_vr, self._n_out_arg, self._out_val) > 1:
-            self._check(3, "fmi2GetReal")
         out = self._outputs = _make_outputs(self._time, self._out_val)
         return out
 
