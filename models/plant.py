@@ -193,6 +193,7 @@ class _HostStep(ctypes.Structure):
 
 
 def _address(function) -> int:
+    """The C address of a ctypes function (for the host-step structure)."""
     return ctypes.cast(function, ctypes.c_void_p).value
 
 
