@@ -1,8 +1,9 @@
 """Builds the plant FMUs (FMI 2.0 and FMI 3.0 from one model) on demand into a content-addressed
 cache, safely across processes.
 
-The cache key is a hash of every file under `fmu_src/` plus the fmpy version (whose FMI headers
-the build uses), so an edited source gives a new build and an unchanged tree reuses the old one.
+The cache key is a hash of every file under `fmu_src/`, of this build recipe (what it copies into
+the cache) and the fmpy version (whose FMI headers the build uses), so an edited source gives a
+new build and an unchanged tree reuses the old one.
 Builds run under a file lock: parallel pytest-xdist or campaign workers wait for the first one
 instead of racing. Default cache: ~/.cache/mil-bench/fmu/<hash>/ (MIL_CACHE_DIR replaces
 ~/.cache/mil-bench).
@@ -61,10 +62,12 @@ def fmi_headers_dir() -> Path:
 
 
 def source_hash(source_dir: Path = SOURCE_DIR) -> str:
-    """Content hash of the FMU sources (paths and bytes) and the fmpy version."""
+    """Content hash of the FMU sources (paths and bytes), of this build recipe (what it copies
+    into the cache) and the fmpy version."""
     if not (source_dir / "CMakeLists.txt").is_file():
         raise FmuBuildError(f"{source_dir}: no CMakeLists.txt; the FMU sources are missing")
     digest = hashlib.sha256(f"fmpy {fmpy.__version__}\n".encode())
+    digest.update(Path(__file__).read_bytes() + b"\0")
     for path in sorted(p for p in source_dir.rglob("*") if p.is_file()):
         rel = path.relative_to(source_dir).as_posix()
         if "__pycache__" in rel:
