@@ -329,6 +329,11 @@ class LateralMpc:
             eps_rel=self.config.eps_rel,
             check_termination=self.config.check_termination,
         )
+        # The extension's solver, called directly each cycle: the wrapper's `update`, which
+        # clips the vectors to OSQP_INFTY (these are finite and small) and caches them for
+        # derivatives, and its `solve`, which copies every info field into a new namespace,
+        # cost as much as the solve itself; the calls and so the results are the same.
+        self._core = self._solver._solver
 
     def _load_band(self, index: int) -> None:
         rows, cols, _ = self._triu
@@ -372,14 +377,17 @@ class LateralMpc:
         q[0] -= 2.0 * cfg.r_steer_step * u_prev
         self._l[n] = u_prev - self._rate_cycle
         self._u[n] = u_prev + self._rate_cycle
-        self._solver.update(q=q, l=self._l, u=self._u)
+        core = self._core
+        core.update_data_vec(q=q, l=self._l, u=self._u)
         if self._warm is not None:
-            self._solver.warm_start(x=self._warm)
-        result = self._solver.solve(raise_error=False)
-        self.last_status = result.info.status
-        if result.info.status_val in ACCEPTED:
-            command = float(result.x[0])
-            self._warm = self._shifted(result.x)
+            core.warm_start(self._warm, None)
+        core.solve()
+        info = core.info
+        self.last_status = info.status
+        if info.status_val in ACCEPTED:
+            x = core.solution.x
+            command = float(x[0])
+            self._warm = self._shifted(x)
         else:
             self.failures += 1
             command = band.u_ss * d[0] - float(band.gain @ (x0 - band.x_ss * d[0]))

@@ -371,10 +371,12 @@ class Loop:
         )
 
     def _memo(self) -> dict[int, Any]:
-        """The immutable specs a fork shares with the loop instead of copying them."""
+        """The immutable values a fork shares with the loop instead of copying them: the specs
+        and the actors' states (frozen; an actor's next state is a new object)."""
         shared: list[Any] = [*self.scenario.actors, self.scenario.sensor, self.scenario.driver]
         shared += [self.monitor.actors, self.driver.spec]
         shared += [a.spec for a in self.actors]
+        shared += [a.state for a in self.actors]
         return {id(x): x for x in shared}
 
     def run(self, until_k: int | None = None) -> Recording:

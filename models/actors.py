@@ -428,15 +428,21 @@ def propagate(state: ActorState, h: float) -> ActorState:
     if state.speed_profile is not None or state.lateral_profile is not None:
         return _propagate_profiles(state, h)
     s, v_end, reached = _constant_accel(state, h)
-    return replace(
-        state,
-        t=state.t + h,
-        x=state.x + s * math.cos(state.heading),
-        y=state.y + s * math.sin(state.heading) + state.lateral_speed * h,
-        speed=v_end,
-        accel=0.0 if reached else state.accel,
-        target_speed=None if reached else state.target_speed,
-        travelled=state.travelled + s,
+    # built field by field, not with `replace` (a third of its time): the collision check
+    # propagates every actor at each of its 1 ms samples near the ego
+    return ActorState(
+        state.t + h,
+        state.x + s * math.cos(state.heading),
+        state.y + s * math.sin(state.heading) + state.lateral_speed * h,
+        state.heading,
+        v_end,
+        state.lateral_speed,
+        0.0 if reached else state.accel,
+        None if reached else state.target_speed,
+        None,
+        None,
+        state.travelled + s,
+        None,
     )
 
 

@@ -85,8 +85,9 @@ class Sensor:
 
     def _frame(self, t: float, pose: EgoPose, actors: Sequence[Actor]) -> tuple[Detection, ...]:
         spec = self.spec
-        noise = self._rng.standard_normal((len(actors), 4))
-        lost = self._rng.random(len(actors)) < spec.dropout
+        # drawn as arrays (the generator's order), read as Python floats (cheaper per element)
+        noise = self._rng.standard_normal((len(actors), 4)).tolist()
+        lost = (self._rng.random(len(actors)) < spec.dropout).tolist()
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         out = []
         for i, actor in enumerate(actors):
@@ -100,10 +101,10 @@ class Sensor:
                 Detection(
                     id=i + 1,
                     t_measured=t,
-                    x=rx + spec.noise_position * float(noise[i, 0]),
-                    y=ry + spec.noise_position * float(noise[i, 1]),
-                    vx=c * vx + s * vy + spec.noise_speed * float(noise[i, 2]),
-                    vy=-s * vx + c * vy + spec.noise_speed * float(noise[i, 3]),
+                    x=rx + spec.noise_position * noise[i][0],
+                    y=ry + spec.noise_position * noise[i][1],
+                    vx=c * vx + s * vy + spec.noise_speed * noise[i][2],
+                    vy=-s * vx + c * vy + spec.noise_speed * noise[i][3],
                     length=actor.spec.length,
                     width=actor.spec.width,
                     heading=st.heading - pose.yaw,
