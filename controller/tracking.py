@@ -26,8 +26,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import special
 
+from controller.chi_square import chi_square_quantile
 from controller.types import EgoState, ObjectClass, SensedObject
 from controller.vehicle import VehicleConfig
 
@@ -178,10 +178,7 @@ class Tracker:
         else:
             self._measured = np.array([0, 3])
             self._r = np.diag([config.sigma_position**2] * 2)
-        # the chi-square quantile computed as scipy.stats.chi2.ppf does (2 P^-1(k/2, p)), without
-        # importing scipy.stats (about a second)
-        dof = self._measured.size
-        self._gate = float(2.0 * special.gammaincinv(dof / 2, config.gate_probability))
+        self._gate = chi_square_quantile(self._measured.size, config.gate_probability)
         self._models: dict[float, _MotionModel] = {}
         self.reset()
 
