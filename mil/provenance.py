@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import json
 import platform
+import subprocess
 import sys
 from collections.abc import Mapping, Sequence
 from datetime import UTC, datetime
@@ -45,10 +46,29 @@ def _version(name: str) -> str | None:
 
 
 @cache
+def code_version() -> str:
+    """The package version and, in a git checkout, its commit (`+dirty` with local changes)."""
+    try:
+        base = version("mil-bench")
+    except PackageNotFoundError:
+        base = "unknown"
+    repo = Path(__file__).resolve().parents[1]
+    try:
+        described = subprocess.run(
+            ["git", "-C", str(repo), "describe", "--always", "--dirty", "--abbrev=12"],
+            capture_output=True,
+            text=True,
+            timeout=20,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return base
+    return f"{base}+{described}" if described else base
+
+
+@cache
 def package() -> dict[str, Any]:
     """The bench's own version and, in a git checkout, its commit (`+dirty` with local edits)."""
-    from mil.campaign.dispatch import code_version
-
     return {"name": "mil-bench", "version": _version("mil-bench"), "code_version": code_version()}
 
 

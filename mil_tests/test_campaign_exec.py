@@ -12,12 +12,12 @@ import pytest
 from campaign_numeric import kpis as expected_kpis
 
 from mil.campaign.case import Case
-from mil.campaign.dispatch import code_version
 from mil.campaign.execute import run_campaign
 from mil.campaign.executors import DaskExecutor, LocalExecutor
 from mil.campaign.jobs import FunctionJob
 from mil.campaign.spec import load_campaign
 from mil.campaign.store import Store
+from mil.provenance import code_version
 
 CAMPAIGN_200 = """
 name = "numeric200"

@@ -7,13 +7,9 @@ envelope's bisection (`mil.campaign.envelope`) run their cases through `run_case
 
 from __future__ import annotations
 
-import subprocess
 import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
-from functools import cache
-from importlib.metadata import PackageNotFoundError, version
-from pathlib import Path
 from typing import Protocol
 
 from mil.campaign.case import Case
@@ -22,33 +18,13 @@ from mil.campaign.progress import Progress
 from mil.campaign.spec import RECORDED_APART, Campaign
 from mil.campaign.store import RunRow, Store
 from mil.kpis import FORK_KPI_NAMES
+from mil.provenance import code_version
 
 
 class Executor(Protocol):
     workers: int
 
     def map(self, cases: Iterable[Case]) -> Iterator[tuple[Case, Outcome]]: ...
-
-
-@cache
-def code_version() -> str:
-    """The package version and, in a git checkout, its commit (`+dirty` with local changes)."""
-    try:
-        base = version("mil-bench")
-    except PackageNotFoundError:
-        base = "unknown"
-    repo = Path(__file__).resolve().parents[2]
-    try:
-        described = subprocess.run(
-            ["git", "-C", str(repo), "describe", "--always", "--dirty", "--abbrev=12"],
-            capture_output=True,
-            text=True,
-            timeout=20,
-            check=True,
-        ).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return base
-    return f"{base}+{described}" if described else base
 
 
 def judge(campaign: Campaign, case: Case, outcome: Outcome) -> tuple[dict | None, str, str | None]:
