@@ -40,6 +40,7 @@ from controller.decision import (
     assess_risk,
 )
 from controller.lane_return import LaneReturn, lane_keeping_plan, lane_return
+from controller.last_point import advanced, last_point, with_last_point
 from controller.plan_check import plan_clearance
 from controller.targets import TargetSelection, TargetSelector, ego_speed_along_road
 from controller.tracking import Tracker, TrackingConfig
@@ -149,6 +150,8 @@ class Controller:
         if self._lane is None:
             self._lane = road.lane_index(ego.y)
         previous = self._machine.mode
+        if self._cfg.last_point_lookahead > 0.0 and previous in (Mode.NORMAL, Mode.WARNING):
+            risk = self._last_point(risk, threats, ego, v_ego, road, selection, band)
         steer_done = previous is Mode.STEER and self._steer_done(ego)
         extra: dict[str, float] = {}
         replan_failed = threat_gone = False
@@ -202,6 +205,28 @@ class Controller:
         return command, self._diagnostics(
             decision.reason, mode, risk, selection, a_target, ax_limit, plan, lateral, extra
         )
+
+    def _last_point(
+        self,
+        risk: RiskAssessment,
+        threats: list[Target],
+        ego: EgoState,
+        v_ego: float,
+        road: RoadInfo,
+        selection: TargetSelection,
+        band: float,
+    ) -> RiskAssessment:
+        """The risk with the in-lane levels of the last-point test (`controller.last_point`)."""
+        a_ego = max(-ego.ax, 0.0)
+
+        def steer_later(ego_then: EgoState, dt: float) -> bool:
+            later = tuple(advanced(t, v_ego, dt) for t in selection.targets)
+            return self._checked_plan(ego_then, later, road).feasible
+
+        point = last_point(
+            threats, ego, v_ego, road.mu_estimate, self._cfg, a_ego, (ego.y, band), steer_later
+        )
+        return with_last_point(risk, threats, v_ego, self._cfg, a_ego, point)
 
     def _validate(self, ego: EgoState, road: RoadInfo) -> None:
         _check_finite(
@@ -360,7 +385,7 @@ class Controller:
         errors = (0.0, 0.0)
         steering = ego.steering_wheel_angle
         if v_ego >= cfg.lateral_min_speed and not hold:
-            out = self._lateral.step(ego, plan)
+            out = self._lateral.step(ego, plan, road.mu_estimate)
             _check_finite("lateral tracker output", steering_wheel_angle=out.steering_wheel_angle)
             steering = out.steering_wheel_angle
             errors = (out.lateral_error, out.heading_error)

@@ -102,6 +102,8 @@ class DecisionConfig:
     oncoming_clearance_min: float = 0.15  # m, the same for an oncoming car (its drift may go on)
     full_demand: float = 15.0  # m/s^2, pre-crash brake demand: the brake system's full range,
     # which the ABS turns into the road's limit
+    last_point_lookahead: float = 0.0  # s, > 0: act at the last point to brake or steer, tested
+    # this far ahead every cycle (`controller.last_point`, the `limit` profile); 0: the distances
 
     def __post_init__(self) -> None:
         nonnegative = {
@@ -119,6 +121,7 @@ class DecisionConfig:
             "lateral_min_speed",
             "plan_clearance_min",
             "oncoming_clearance_min",
+            "last_point_lookahead",
         }
         for f in fields(self):
             value = getattr(self, f.name)

@@ -35,6 +35,7 @@ import osqp
 import scipy.sparse as sp
 from scipy import linalg
 
+from common.constants import G
 from controller.path_frame import PathFrame
 from controller.types import EgoState, LateralOutput, Plan
 from controller.vehicle import VehicleConfig
@@ -65,6 +66,8 @@ class LateralMpcConfig:
     heading_slip_share: float = 0.0  # share of the model's steady side slip in the e2 reference
     rate_margin: float = 0.9  # share of the steering rate limit the MPC may use
     angle_margin: float = 0.95  # share of the road-wheel angle limit the MPC may use
+    friction_angle_share: float = 0.0  # > 0: the road-wheel angle is also held within this
+    # share of the model's steady-state angle for mu*g at the present speed (`limit`; 0: off)
     speed_min: float = 2.0  # below this the model of speed_min is used, m/s
     speed_max: float = 45.0  # m/s
     speed_band: float = 0.5  # width of a speed band of the schedule, m/s
@@ -100,6 +103,7 @@ _LIMITS = {
     "heading_slip_share": (0.0, False, 1.0),
     "rate_margin": (0.0, True, 1.0),
     "angle_margin": (0.0, True, 1.0),
+    "friction_angle_share": (0.0, False, math.inf),
     "speed_min": (0.0, True, math.inf),
     "speed_max": (0.0, True, math.inf),
     "speed_band": (0.0, True, math.inf),
@@ -336,8 +340,11 @@ class LateralMpc:
         self._band = index
 
     # ---- one cycle --------------------------------------------------------------------------
-    def step(self, ego: EgoState, plan: Plan) -> LateralOutput:
-        """One control cycle: errors against the plan, one QP solve, the steering-wheel command."""
+    def step(self, ego: EgoState, plan: Plan, mu: float | None = None) -> LateralOutput:
+        """One control cycle: errors against the plan, one QP solve, the steering-wheel command.
+
+        `mu` is the road's estimated friction; with `friction_angle_share` it bounds the angle
+        (`_friction_angle`), so that the tires are not asked beyond their peak at the limit."""
         cfg, n = self.config, self._n
         if plan is not self._plan:
             self._frame = PathFrame(plan)
@@ -352,6 +359,10 @@ class LateralMpc:
         if index != self._band:
             self._load_band(index)
         band = self._band_model(index)
+        angle_max = self._angle_max
+        if cfg.friction_angle_share > 0.0 and mu is not None:
+            angle_max = self._friction_angle(band, speed, mu)
+            self._l[:n], self._u[:n] = -angle_max, angle_max
 
         s_dot = max(vx, 0.0) * math.cos(e2) - ego.vy * math.sin(e2)
         x0 = np.array(
@@ -385,13 +396,19 @@ class LateralMpc:
             command = band.u_ss * d[0] - float(band.gain @ (x0 - band.x_ss * d[0]))
             self._warm = None
         command = min(max(command, u_prev - self._rate_cycle), u_prev + self._rate_cycle)
-        command = min(max(command, -self._angle_max), self._angle_max)
+        command = min(max(command, -angle_max), angle_max)
         self._u_prev = command
         return LateralOutput(
             steering_wheel_angle=command * self.vehicle.steering_ratio,
             lateral_error=point.lateral_error,
             heading_error=e2,
         )
+
+    def _friction_angle(self, band: _BandModel, speed: float, mu: float) -> float:
+        """The angle bound at friction `mu`: `friction_angle_share` times the steady-state angle
+        of cornering at mu*g (path yaw rate mu*g/v), within the actuator's own bound."""
+        steady = abs(band.u_ss) * mu * G / speed
+        return min(self._angle_max, self.config.friction_angle_share * steady)
 
     def _shifted(self, u: np.ndarray) -> np.ndarray:
         """The command sequence advanced by one controller period: the next solve's start."""

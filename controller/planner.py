@@ -58,7 +58,11 @@ class PlannerConfig:
     vy_max: float = 3.0  # lateral speed limit, m/s (eq. 9's v_ymax)
     heading_max: float = 0.2  # path heading limit, rad (caps v_y at low speed)
     ay_share: float = 0.8  # share of mu*g the lateral acceleration may use
+    ay_cg_room: bool = True  # keep room in the a_y bound for the CG's yaw-acceleration part
+    # (`_ay_limit`); false: the whole share for reference point A (the `limit` profile)
     jerk_max: float = 10.0  # lateral jerk limit, m/s^3
+    jerk_rate_share: float = 0.0  # > 0: the jerk limit is at least this share of the jerk the
+    # steering actuator's rate limit gives at the plan's speed (the `limit` profile; 0: off)
     end_tolerance: float = 0.1  # Delta y, eq. (7), m
     end_vy_tolerance: float = 0.05  # |v_y| at the horizon end, m/s
     end_ay_tolerance: float = 0.1  # |a_y| at the horizon end, m/s^2
@@ -103,6 +107,7 @@ class PlannerConfig:
             "weight_vy",
             "weight_ay",
             "weight_jerk",
+            "jerk_rate_share",
         ):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"PlannerConfig.{name} must be >= 0, got {getattr(self, name)}")
@@ -315,7 +320,19 @@ class EvasionPlannerQP:
         lr * j_y / v; the bound keeps room for that at the jerk limit (at least half the share).
         """
         share = self.config.ay_share * mu * G
+        if not self.config.ay_cg_room:
+            return share
         return max(share - self.vehicle.lr * self.config.jerk_max / speed, 0.5 * share)
+
+    def _jerk_limit(self, speed: float) -> float:
+        """The lateral jerk bound: `jerk_max`, or with `jerk_rate_share` the share of what the
+        steering rate limit gives in steady cornering, d(a_y)/dt = v^2 / (L + K v^2) * rate."""
+        cfg, veh = self.config, self.vehicle
+        if cfg.jerk_rate_share <= 0.0:
+            return cfg.jerk_max
+        k_us = veh.mass / veh.wheelbase * (veh.lr / veh.cf - veh.lf / veh.cr)
+        gain = speed * speed / (veh.wheelbase + k_us * speed * speed)
+        return max(cfg.jerk_max, cfg.jerk_rate_share * veh.steering_rate_limit * gain)
 
     def _heading_max(self, speed: float) -> float:
         return math.atan2(self._vy_limit(speed), speed)
@@ -478,7 +495,8 @@ class EvasionPlannerQP:
         else:
             upper[corridor.hold, 1] = 0.0
         lower[:, 2], upper[:, 2] = -a_lim, a_lim
-        lower[:, 3], upper[:, 3] = -cfg.jerk_max, cfg.jerk_max
+        jerk = self._jerk_limit(start.speed)
+        lower[:, 3], upper[:, 3] = -jerk, jerk
         lower[-1, 1:3] = -cfg.end_vy_tolerance, -cfg.end_ay_tolerance
         upper[-1, 1:3] = cfg.end_vy_tolerance, cfg.end_ay_tolerance
         lower[-1, 3] = upper[-1, 3] = 0.0
@@ -490,10 +508,9 @@ class EvasionPlannerQP:
         """Why no path within the limits can reach the corridor (empty if one may)."""
         y0, v0, a0 = lower[0, :3]
         v_lim, a_lim = float(np.max(upper[:, 1])), float(np.max(upper[:, 2]))
+        jerk = float(np.max(upper[:, 3]))
         for sign, need in ((1.0, lower[:, 0] - y0), (-1.0, y0 - upper[:, 0])):
-            reach = reach_bound(
-                self.t_rel, sign * v0, sign * a0, v_lim, a_lim, self.config.jerk_max
-            )
+            reach = reach_bound(self.t_rel, sign * v0, sign * a0, v_lim, a_lim, jerk)
             late = np.flatnonzero(need > reach + 1e-9)
             if late.size:
                 k = int(late[0])

@@ -202,9 +202,10 @@ class LateralOutput:
 
 
 class LateralTracker(Protocol):
-    """Path tracking: follows a Plan, returns the steering-wheel angle command."""
+    """Path tracking: follows a Plan, returns the steering-wheel angle command; `mu` is the
+    road's estimated friction (a tracker may bound its command by it)."""
 
-    def step(self, ego: EgoState, plan: Plan) -> LateralOutput: ...
+    def step(self, ego: EgoState, plan: Plan, mu: float | None = None) -> LateralOutput: ...
 
     def reset(self) -> None: ...
 

@@ -71,6 +71,20 @@ def _load(source: str) -> Campaign:
     return load_campaign(source)
 
 
+def _with_profile(campaign: Campaign, profile: str) -> Campaign:
+    """The campaign under another shipped controller profile, stored as `NAME-PROFILE`."""
+    import dataclasses
+
+    from mil.campaign.spec import _with_id
+    from mil.controller_files import profile_names
+
+    if profile not in profile_names():
+        raise UserError(f"--profile {profile}: unknown; known: {', '.join(profile_names())}")
+    return _with_id(
+        dataclasses.replace(campaign, name=f"{campaign.name}-{profile}", profile=profile)
+    )
+
+
 def _run(args: argparse.Namespace) -> int:
     from mil import provenance
     from mil.campaign.execute import run_campaign
@@ -83,6 +97,8 @@ def _run(args: argparse.Namespace) -> int:
     if args.time_limit is not None and not args.time_limit > 0:
         raise UserError(f"--time-limit: must be > 0, got {args.time_limit}")
     campaign = _load(args.campaign)
+    if args.profile is not None:
+        campaign = _with_profile(campaign, args.profile)
     part = None
     if args.where is not None or args.limit is not None:
         if campaign.envelope is not None:
@@ -253,6 +269,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(names: parameter paths, run_id, sweep, scenario)",
     )
     r.add_argument("--limit", type=int, metavar="N", help="run only the first N runs (of --where)")
+    r.add_argument(
+        "--profile", metavar="NAME", help="controller profile of every run (default: the file's)"
+    )
     add_no_fail(r)
     r.set_defaults(func=_run)
 

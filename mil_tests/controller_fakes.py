@@ -97,7 +97,7 @@ class FakeLateral:
         self.plans: list[Plan] = []
         self.resets = 0
 
-    def step(self, ego: EgoState, plan: Plan) -> LateralOutput:
+    def step(self, ego: EgoState, plan: Plan, mu: float | None = None) -> LateralOutput:
         self.plans.append(plan)
         error = ego.y - float(np.interp(ego.t, plan.t, plan.y))
         return LateralOutput(

@@ -41,6 +41,7 @@ class CellResult:
     next_gap: float | None  # the gap to probe next while not finished
     next_step: int
     note: str
+    clearance: float | None = None  # m, the run's min_distance at gap_min
 
 
 def _avoided(row: RunRow) -> bool | None:
@@ -56,9 +57,10 @@ def replay(campaign: Campaign, index: int, rows: dict[int, RunRow]) -> CellResul
     low, high = spec.low_factor * limit, spec.high_factor * limit
     steps = steps_per_cell(spec)
     best: float | None = None
+    clearance: float | None = None
 
     def result(finished: bool, gap: float | None, step: int, note: str) -> CellResult:
-        return CellResult(mu, speed, limit, best, finished, gap, step, note)
+        return CellResult(mu, speed, limit, best, finished, gap, step, note, clearance)
 
     for step in range(steps):
         if step == 0:
@@ -77,6 +79,8 @@ def replay(campaign: Campaign, index: int, rows: dict[int, RunRow]) -> CellResul
             return result(True, None, step, f"run {row.run_id} ended in an error")
         if step == 0 and not avoided:
             return result(True, None, step, "not avoided at the top of the bracket")
+        if avoided:
+            clearance = (row.kpis or {}).get("min_distance")
         if step == 1 and avoided:
             best = gap
             return result(True, None, step, "avoided at the bottom of the bracket")
@@ -113,7 +117,8 @@ def results(campaign: Campaign, rows: list[RunRow]) -> list[CellResult]:
 
 
 def table(campaign: Campaign, rows: list[RunRow]) -> dict[str, dict[str, dict]]:
-    """`{mu: {speed: {gap_min, gap_limit, ratio}}}` as `mil bench` reports it."""
+    """`{mu: {speed: {gap_min, gap_limit, ratio, clearance}}}` as `mil bench` reports it
+    (`clearance`: the run's min_distance at gap_min)."""
     out: dict[str, dict[str, dict]] = {}
     for cell in results(campaign, rows):
         ratio = None if cell.gap_min is None else cell.gap_min / cell.gap_limit
@@ -121,6 +126,7 @@ def table(campaign: Campaign, rows: list[RunRow]) -> dict[str, dict[str, dict]]:
             "gap_min": cell.gap_min,
             "gap_limit": cell.gap_limit,
             "ratio": ratio,
+            "clearance": cell.clearance,
         }
     return out
 

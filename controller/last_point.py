@@ -1,0 +1,109 @@
+"""The online last-point-to-brake / last-point-to-steer test (issue 15, the `limit` profile).
+
+Instead of acting at the fixed safety distances, the `limit` profile acts at the latest moment
+from which the best action still avoids with margin. Every cycle, on the controller's own
+models, it asks whether waiting `last_point_lookahead` seconds would still leave a way out:
+
+- braking: the ego and every in-lane threat moved on by the look-ahead (the ego at its present
+  deceleration), full braking at the friction limit from there (`braking_min_gap`, the brake's
+  dead time and build-up included) still leaves `brake_margin`;
+- steering (asked only when braking could not wait): the planner still finds an evasion, whose
+  predicted clearance holds, from that later state.
+
+While either holds, the in-lane threats are at most a warning (the warnings stay as they are);
+when neither does, the threats that braking from later would not avoid are critical, and the
+decision brakes if braking from now still avoids, else evades. Oncoming threats keep their
+TTC^-1 levels.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+
+from common.constants import G
+from controller.brake_outcome import braking_min_gap
+from controller.decision import DecisionConfig, RiskAssessment, RiskLevel, target_risk
+from controller.types import EgoState, MotionClass, Target
+
+
+@dataclass(frozen=True)
+class LastPoint:
+    """What waiting the look-ahead would leave: the smallest gap full braking from then keeps
+    (m, over all in-lane threats), and whether an evasion from then is still found."""
+
+    brake_gap: float
+    steer_later: bool | None  # None: not asked (braking could still wait)
+
+    @property
+    def act_now(self) -> bool:
+        return self.steer_later is False
+
+
+def advanced(target: Target, v_ego: float, dt: float) -> Target:
+    """The target `dt` later at its present velocity, its gap closed by the relative speed."""
+    return replace(
+        target,
+        x=target.x + target.vx * dt,
+        y=target.y + target.vy * dt,
+        gap=target.gap - (v_ego - target.vx) * dt,
+    )
+
+
+def ego_advanced(ego: EgoState, dt: float) -> EgoState:
+    """The ego `dt` later on its present velocity (the planner's start from there)."""
+    return replace(ego, t=ego.t + dt, x=ego.x + ego.vx * dt, y=ego.y + ego.vy * dt)
+
+
+def last_point(
+    threats: Sequence[Target],
+    ego: EgoState,
+    v_ego: float,
+    mu: float,
+    cfg: DecisionConfig,
+    a_ego: float,
+    lateral: tuple[float, float],
+    steer_later: Callable[[EgoState, float], bool],
+) -> LastPoint:
+    """The last-point test of this cycle; `steer_later(ego_then, dt)` asks the planner."""
+    dt = cfg.last_point_lookahead
+    in_lane = [t for t in threats if t.motion is not MotionClass.ONCOMING]
+    v_then = max(v_ego - a_ego * dt, 0.0)
+    lat = (lateral[0] + ego.vy * dt, lateral[1])
+    gap = min(
+        (
+            braking_min_gap(advanced(t, v_ego, dt), v_then, a_ego, mu * G, cfg.timing, lat)
+            for t in in_lane
+        ),
+        default=float("inf"),
+    )
+    if gap >= cfg.brake_margin:
+        return LastPoint(gap, None)
+    return LastPoint(gap, steer_later(ego_advanced(ego, dt), dt))
+
+
+def with_last_point(
+    risk: RiskAssessment,
+    threats: Sequence[Target],
+    v_ego: float,
+    cfg: DecisionConfig,
+    a_ego: float,
+    point: LastPoint,
+) -> RiskAssessment:
+    """The risk with the in-lane threats' levels set by the last-point test: critical when
+    neither action can wait, else at most a warning."""
+    risks = []
+    for t in threats:
+        r = target_risk(t, v_ego, risk.a_min, risk.a_max, cfg, a_ego)
+        if t.motion is not MotionClass.ONCOMING:
+            if point.act_now:
+                why = (
+                    f"{r.reason}; last point: braking from +{cfg.last_point_lookahead:g} s "
+                    f"leaves {point.brake_gap:.2f} m, no evasion from then"
+                )
+                r = replace(r, level=RiskLevel.CRITICAL, reason=why)
+            else:
+                r = replace(r, level=min(r.level, RiskLevel.WARNING))
+        risks.append(r)
+    worst = min(risks, key=lambda r: (-r.level, r.target.gap), default=None)
+    return replace(risk, worst=worst)
