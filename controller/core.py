@@ -161,6 +161,8 @@ class Controller:
                 feasible = self._replan(ego, selection, road)
                 extra["replan_feasible"] = float(feasible)
                 replan_failed = not feasible
+                if replan_failed and self._cfg.last_point_lookahead > 0.0:
+                    replan_failed = self._hold_fails(selection, ego.t, extra)
                 if feasible and self._evasion is not None:  # the replanned path, checked
                     short = self._short_clearance(self._evasion, selection.targets, ego.t, extra)
                     if short:
@@ -272,6 +274,13 @@ class Controller:
             self._evasion = result.plan
             return True
         return False
+
+    def _hold_fails(self, selection: TargetSelection, t: float, extra: dict[str, float]) -> bool:
+        """Under the last-point test an evasion is planned at the limit, where a replan may
+        fail by a hair: the held path goes on while its predicted clearance holds."""
+        if self._evasion is None:
+            return True
+        return bool(self._short_clearance(self._evasion, selection.targets, t, extra))
 
     def _checked_plan(
         self, ego: EgoState, targets: tuple[Target, ...], road: RoadInfo

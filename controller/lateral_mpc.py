@@ -66,8 +66,8 @@ class LateralMpcConfig:
     heading_slip_share: float = 0.0  # share of the model's steady side slip in the e2 reference
     rate_margin: float = 0.9  # share of the steering rate limit the MPC may use
     angle_margin: float = 0.95  # share of the road-wheel angle limit the MPC may use
-    friction_angle_share: float = 0.0  # > 0: the road-wheel angle is also held within this
-    # share of the model's steady-state angle for mu*g at the present speed (`limit`; 0: off)
+    friction_slip_share: float = 0.0  # > 0: the front slip angle is held within this share of
+    # the linear model's front slip at mu*g, m mu g lr / (L cf) (the `limit` profile; 0: off)
     speed_min: float = 2.0  # below this the model of speed_min is used, m/s
     speed_max: float = 45.0  # m/s
     speed_band: float = 0.5  # width of a speed band of the schedule, m/s
@@ -103,7 +103,7 @@ _LIMITS = {
     "heading_slip_share": (0.0, False, 1.0),
     "rate_margin": (0.0, True, 1.0),
     "angle_margin": (0.0, True, 1.0),
-    "friction_angle_share": (0.0, False, math.inf),
+    "friction_slip_share": (0.0, False, math.inf),
     "speed_min": (0.0, True, math.inf),
     "speed_max": (0.0, True, math.inf),
     "speed_band": (0.0, True, math.inf),
@@ -343,8 +343,8 @@ class LateralMpc:
     def step(self, ego: EgoState, plan: Plan, mu: float | None = None) -> LateralOutput:
         """One control cycle: errors against the plan, one QP solve, the steering-wheel command.
 
-        `mu` is the road's estimated friction; with `friction_angle_share` it bounds the angle
-        (`_friction_angle`), so that the tires are not asked beyond their peak at the limit."""
+        `mu` is the road's estimated friction; with `friction_slip_share` it bounds the angle
+        (`_friction_box`), so that the front tires are not asked beyond their peak at the limit."""
         cfg, n = self.config, self._n
         if plan is not self._plan:
             self._frame = PathFrame(plan)
@@ -359,10 +359,10 @@ class LateralMpc:
         if index != self._band:
             self._load_band(index)
         band = self._band_model(index)
-        angle_max = self._angle_max
-        if cfg.friction_angle_share > 0.0 and mu is not None:
-            angle_max = self._friction_angle(band, speed, mu)
-            self._l[:n], self._u[:n] = -angle_max, angle_max
+        low, high = -self._angle_max, self._angle_max
+        if cfg.friction_slip_share > 0.0 and mu is not None:
+            low, high = self._friction_box(ego, speed, mu)
+            self._l[:n], self._u[:n] = low, high
 
         s_dot = max(vx, 0.0) * math.cos(e2) - ego.vy * math.sin(e2)
         x0 = np.array(
@@ -396,7 +396,7 @@ class LateralMpc:
             command = band.u_ss * d[0] - float(band.gain @ (x0 - band.x_ss * d[0]))
             self._warm = None
         command = min(max(command, u_prev - self._rate_cycle), u_prev + self._rate_cycle)
-        command = min(max(command, -angle_max), angle_max)
+        command = min(max(command, low), high)
         self._u_prev = command
         return LateralOutput(
             steering_wheel_angle=command * self.vehicle.steering_ratio,
@@ -404,11 +404,17 @@ class LateralMpc:
             heading_error=e2,
         )
 
-    def _friction_angle(self, band: _BandModel, speed: float, mu: float) -> float:
-        """The angle bound at friction `mu`: `friction_angle_share` times the steady-state angle
-        of cornering at mu*g (path yaw rate mu*g/v), within the actuator's own bound."""
-        steady = abs(band.u_ss) * mu * G / speed
-        return min(self._angle_max, self.config.friction_angle_share * steady)
+    def _friction_box(self, ego: EgoState, speed: float, mu: float) -> tuple[float, float]:
+        """The road-wheel angles whose front slip angle stays within `friction_slip_share` of the
+        linear model's front slip at mu*g: about the front axle's direction of travel, so that
+        the MPC may still counter-steer a sliding car; within the actuator's own bound."""
+        veh = self.vehicle
+        slip = self.config.friction_slip_share * veh.mass * mu * G * veh.lr
+        slip /= veh.wheelbase * veh.cf
+        travel = math.atan2(ego.vy + veh.lf * ego.yaw_rate, speed)
+        low = min(max(travel - slip, -self._angle_max), self._angle_max)
+        high = min(max(travel + slip, -self._angle_max), self._angle_max)
+        return low, high
 
     def _shifted(self, u: np.ndarray) -> np.ndarray:
         """The command sequence advanced by one controller period: the next solve's start."""

@@ -44,4 +44,4 @@ def test_bench_refuses_an_unknown_profile_before_measuring(capsys):
 
     assert main(["bench", "--only", "envelope", "--profile", "fast"]) == 2
     err = capsys.readouterr().err
-    assert "--profile fast: unknown; known: paper, r152" in err
+    assert "--profile fast: unknown; known: limit, paper, r152" in err
