@@ -1,4 +1,4 @@
-"""The `limit` profile's online last-point test (`controller.last_point`) against stopping physics."""
+"""The `limit` profile's online last-point test (`controller.last_point`) against physics."""
 
 from __future__ import annotations
 
