@@ -40,6 +40,7 @@ from controller.decision import (
     assess_risk,
 )
 from controller.lane_return import LaneReturn, lane_keeping_plan, lane_return
+from controller.last_point import advanced, last_point, with_last_point
 from controller.plan_check import plan_clearance
 from controller.targets import TargetSelection, TargetSelector, ego_speed_along_road
 from controller.tracking import Tracker, TrackingConfig
@@ -149,6 +150,8 @@ class Controller:
         if self._lane is None:
             self._lane = road.lane_index(ego.y)
         previous = self._machine.mode
+        if self._cfg.last_point_lookahead > 0.0 and previous in (Mode.NORMAL, Mode.WARNING):
+            risk = self._last_point(risk, threats, ego, v_ego, road, selection, band)
         steer_done = previous is Mode.STEER and self._steer_done(ego)
         extra: dict[str, float] = {}
         replan_failed = threat_gone = False
@@ -158,6 +161,8 @@ class Controller:
                 feasible = self._replan(ego, selection, road)
                 extra["replan_feasible"] = float(feasible)
                 replan_failed = not feasible
+                if replan_failed and self._cfg.last_point_lookahead > 0.0:
+                    replan_failed = self._hold_fails(selection, ego.t, extra)
                 if feasible and self._evasion is not None:  # the replanned path, checked
                     short = self._short_clearance(self._evasion, selection.targets, ego.t, extra)
                     if short:
@@ -203,6 +208,28 @@ class Controller:
             decision.reason, mode, risk, selection, a_target, ax_limit, plan, lateral, extra
         )
 
+    def _last_point(
+        self,
+        risk: RiskAssessment,
+        threats: list[Target],
+        ego: EgoState,
+        v_ego: float,
+        road: RoadInfo,
+        selection: TargetSelection,
+        band: float,
+    ) -> RiskAssessment:
+        """The risk with the in-lane levels of the last-point test (`controller.last_point`)."""
+        a_ego = max(-ego.ax, 0.0)
+
+        def steer_later(ego_then: EgoState, dt: float) -> bool:
+            later = tuple(advanced(t, v_ego, dt) for t in selection.targets)
+            return self._checked_plan(ego_then, later, road).feasible
+
+        point = last_point(
+            threats, ego, v_ego, road.mu_estimate, self._cfg, a_ego, (ego.y, band), steer_later
+        )
+        return with_last_point(risk, threats, v_ego, self._cfg, a_ego, point)
+
     def _validate(self, ego: EgoState, road: RoadInfo) -> None:
         _check_finite(
             "ControllerInput.ego",
@@ -247,6 +274,13 @@ class Controller:
             self._evasion = result.plan
             return True
         return False
+
+    def _hold_fails(self, selection: TargetSelection, t: float, extra: dict[str, float]) -> bool:
+        """Under the last-point test an evasion is planned at the limit, where a replan may
+        fail by a hair: the held path goes on while its predicted clearance holds."""
+        if self._evasion is None:
+            return True
+        return bool(self._short_clearance(self._evasion, selection.targets, t, extra))
 
     def _checked_plan(
         self, ego: EgoState, targets: tuple[Target, ...], road: RoadInfo
@@ -360,7 +394,7 @@ class Controller:
         errors = (0.0, 0.0)
         steering = ego.steering_wheel_angle
         if v_ego >= cfg.lateral_min_speed and not hold:
-            out = self._lateral.step(ego, plan)
+            out = self._lateral.step(ego, plan, road.mu_estimate)
             _check_finite("lateral tracker output", steering_wheel_angle=out.steering_wheel_angle)
             steering = out.steering_wheel_angle
             errors = (out.lateral_error, out.heading_error)
