@@ -4,7 +4,10 @@ The decision steers only where braking cannot avoid (issue 14). Table 1's distan
 thresholds with an end gap built in and, for a moving obstacle, a closing term that overstates
 the need (``(v^2 - v_o^2) / 2a`` instead of the relative ``(v - v_o)^2 / 2a``); this is the
 physical prediction instead: the ego keeps its present deceleration through the brake's dead
-time, the new one builds up linearly over the build-up time and holds to standstill; the target
+time, the new one builds up linearly over the build-up time and holds to standstill (a demand
+commanded some time ago has only the rest of its dead time ahead, and once the brake acts, the
+rest of its ramp at the build-up rate from the deceleration reached, not all of it again every
+cycle); the target
 keeps its speed and its acceleration along the road, taken one sigma harder than estimated (a
 young track's unknown deceleration is not bet on), and a braking target stops. An oncoming
 target is not avoided by braking.
@@ -34,7 +37,8 @@ def braking_min_gap(
     lateral: tuple[float, float] | None = None,
 ) -> float:
     """Smallest gap (m, near face to front bumper) to `target` while braking at `decel` (> 0)
-    from now, the ego's present deceleration `a_ego` (>= 0) acting through the dead time;
+    from now, the ego's present deceleration `a_ego` (>= 0) acting through the dead time (what
+    is left of it and of the build-up once `timing.elapsed` has passed since the demand);
     -inf for an oncoming target. With `lateral` = (ego y, half width of the ego's band), only
     the moments the target (at its lateral speed) overlaps that band count: a car cutting in
     matters from when it is in the lane; inf when it never is."""
@@ -46,9 +50,12 @@ def braking_min_gap(
     a_obj = 0.0
     if target.motion is not MotionClass.STATIONARY:  # no bet on an acceleration not yet known
         a_obj = max(target.ax - _SIGMAS * target.ax_sigma, -G)
-    t_end = timing.tau1 + timing.tau2 + v0 / decel + _STEP  # the ego at rest: the gap only grows
+    dead, build_up = timing.dead_left, timing.tau2
+    if timing.elapsed >= timing.tau1:  # the brake acts: the rest of its ramp, from where it is
+        build_up = timing.tau2 * max(1.0 - a0 / decel, 0.0)
+    t_end = dead + build_up + v0 / decel + _STEP  # the ego at rest: the gap only grows
     t = np.arange(0.0, t_end + _STEP, _STEP)
-    ramp = np.clip((t - timing.tau1) / max(timing.tau2, 1e-9), 0.0, 1.0)
+    ramp = np.clip((t - dead) / max(build_up, 1e-9), 0.0, 1.0)
     decel_t = a0 + (decel - a0) * ramp
     v = np.maximum(v0 - np.concatenate(([0.0], np.cumsum(decel_t[:-1] * _STEP))), 0.0)
     x_ego = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * _STEP)))

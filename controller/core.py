@@ -33,6 +33,7 @@ from dataclasses import replace
 import numpy as np
 
 from common.constants import G
+from controller.brake_demand import BrakeDemandLog
 from controller.decision import (
     DecisionConfig,
     DecisionStateMachine,
@@ -108,6 +109,7 @@ class Controller:
         self._tracker = Tracker(tracking, vehicle)
         self._selector = TargetSelector(decision, vehicle)
         self._machine = DecisionStateMachine(decision)
+        self._demands = BrakeDemandLog(decision.tau1 + decision.tau2 + 0.1)
         self.reset()
 
     def reset(self) -> None:
@@ -115,6 +117,7 @@ class Controller:
         self._tracker.reset()
         self._selector.reset()
         self._machine.reset()
+        self._demands.reset()
         for part in (self._planner, self._lateral, self._longitudinal):
             part.reset()
         self._t: float | None = None
@@ -144,7 +147,13 @@ class Controller:
         threats = [th.target for th in selection.threats]
         band = 0.5 * self._vehicle.width + self._cfg.corridor_margin
         risk = assess_risk(
-            threats, v_ego, road.mu_estimate, self._cfg, max(-ego.ax, 0.0), (ego.y, band)
+            threats,
+            v_ego,
+            road.mu_estimate,
+            self._cfg,
+            max(-ego.ax, 0.0),
+            (ego.y, band),
+            lambda decel: self._demands.elapsed(ego.t, decel),
         )
         if self._lane is None:
             self._lane = road.lane_index(ego.y)
@@ -199,6 +208,7 @@ class Controller:
         command, a_target, ax_limit, plan, lateral = self._command(
             mode, decision.standstill_hold, ego, road, risk, v_ego
         )
+        self._demands.record(ego.t, command.brake_decel)
         return command, self._diagnostics(
             decision.reason, mode, risk, selection, a_target, ax_limit, plan, lateral, extra
         )

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from enum import IntEnum
 
 from controller.brake_outcome import braking_min_gap
@@ -250,22 +250,29 @@ def assess_risk(
     cfg: DecisionConfig,
     a_ego: float = 0.0,
     lateral: tuple[float, float] | None = None,
+    elapsed: Callable[[float], float] | None = None,
 ) -> RiskAssessment:
     """The worst threat (highest level, then smallest gap) with friction-limited decelerations
     and what braking from now would leave (`lateral`: the ego's y and band half width, see
-    `controller.brake_outcome.braking_min_gap`)."""
+    `controller.brake_outcome.braking_min_gap`; `elapsed(decel)`: how long ago a demand of
+    `decel` was commanded, `controller.brake_demand`, none when not given)."""
     a_min, a_max = decel_limits(mu, cfg.a_min, cfg.a_max)
     risks = [target_risk(t, v_ego, a_min, a_max, cfg, a_ego) for t in threats]
     worst = min(risks, key=lambda r: (-r.level, r.target.gap), default=None)
     release = max((r.release_level for r in risks), default=RiskLevel.NONE)
     v, a0 = max(v_ego, 0.0), max(a_ego, 0.0)
-    brake_gap = min(
-        (braking_min_gap(t, v, a0, a_max, cfg.timing, lateral) for t in threats), default=math.inf
-    )
-    limit_gap = min(
-        (braking_min_gap(t, v, a0, mu * G, cfg.timing, lateral) for t in threats),
-        default=math.inf,
-    )
+    gaps = []
+    for decel in (a_max, mu * G):
+        timing = cfg.timing
+        if elapsed is not None:
+            timing = replace(timing, elapsed=elapsed(decel))
+        gaps.append(
+            min(
+                (braking_min_gap(t, v, a0, decel, timing, lateral) for t in threats),
+                default=math.inf,
+            )
+        )
+    brake_gap, limit_gap = gaps
     return RiskAssessment(
         worst=worst,
         release_level=release,

@@ -62,14 +62,22 @@ class BrakeTiming:
 
     ``tau1`` is the dead time before the brake acts, ``tau2`` the build-up time of the
     deceleration (a linear ramp), ``t_driver`` the driver's reaction time after a warning.
+    ``elapsed`` is how long ago the demand being predicted was commanded (0: from now), so that a
+    prediction made while braking counts only the dead time and build-up still ahead.
     """
 
     tau1: float
     tau2: float
     t_driver: float
+    elapsed: float = 0.0
+
+    @property
+    def dead_left(self) -> float:
+        """The dead time still ahead, s."""
+        return max(self.tau1 - self.elapsed, 0.0)
 
     def __post_init__(self) -> None:
-        for name in ("tau1", "tau2", "t_driver"):
+        for name in ("tau1", "tau2", "t_driver", "elapsed"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"BrakeTiming.{name} must be finite and >= 0, got {value!r}")

@@ -1,0 +1,47 @@
+"""How long the brake demand has been commanded at a level: the elapsed time a braking
+prediction needs (issue 14).
+
+A prediction of braking at a deceleration made while that demand is already commanded must
+count only the dead time and build-up still ahead; restarting them every cycle makes a full
+braking that avoids look as if it collided a moment later. The controller records the demand it
+commands each cycle; `elapsed` is the time since the demand has been at least a level without a
+break.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+_TOLERANCE = 1e-6  # m/s^2, a demand this much below a level still counts as at it
+
+
+class BrakeDemandLog:
+    """The brake demands commanded over the last `window` seconds (older ones do not matter:
+    the elapsed time is only needed up to the dead time plus the build-up)."""
+
+    def __init__(self, window: float) -> None:
+        if not window > 0.0:
+            raise ValueError(f"BrakeDemandLog: window must be > 0 s, got {window!r}")
+        self._window = window
+        self._log: deque[tuple[float, float]] = deque()
+
+    def reset(self) -> None:
+        self._log.clear()
+
+    def record(self, t: float, demand: float) -> None:
+        """The brake demand (m/s^2, >= 0) commanded at time `t` (s), held until the next one."""
+        self._log.append((t, demand))
+        while len(self._log) > 1 and self._log[1][0] <= t - self._window:
+            self._log.popleft()
+
+    def elapsed(self, t: float, level: float) -> float:
+        """Seconds (up to the window) since the demand has been at least `level` without a
+        break, counted from its first cycle; 0 when the last demand is below it."""
+        since = None
+        for t_k, demand in reversed(self._log):
+            if demand < level - _TOLERANCE:
+                break
+            since = t_k
+        if since is None:
+            return 0.0
+        return min(t - since, self._window)
