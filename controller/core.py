@@ -354,7 +354,8 @@ class Controller:
             plan = self._evasion
             ay_now = float(np.interp(ego.t, plan.t, np.abs(plan.ay)))
             ax_limit = math.sqrt(max(mu_g**2 - ay_now**2, 0.0))
-            a_target = -min(self._evasion_decel, ax_limit)
+            planned = 0.0 if plan.ax is None else -float(np.interp(ego.t, plan.t, plan.ax))
+            a_target = -min(max(self._evasion_decel, planned), ax_limit)
         else:
             lane_centre = self._lane * road.lane_width
             plan = self._lane_keeping(ego, lane_centre, road.lane_width)

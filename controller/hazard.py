@@ -21,6 +21,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from common.geometry import half_extents
 from controller.types import Target
 from controller.vehicle import VehicleConfig
@@ -222,3 +224,42 @@ def hazard_window(
 
 def _offset(obstacle: ObstacleMotion, ego_x: float, ego_speed: float, t: float) -> float:
     return obstacle.x_at(t) - (ego_x + ego_speed * t)
+
+
+def braking_hazard_window(
+    track_id: int,
+    obstacle: ObstacleMotion,
+    ego_x: float,
+    travel: tuple[np.ndarray, np.ndarray],
+    ego: EgoFootprint,
+    heading_max: float,
+    t_max: float,
+) -> HazardWindow | None:
+    """`hazard_window` for an ego that brakes along the road: `travel` = (times from now, the
+    distance covered by then), sampled finely. The window is widened by one sample on each
+    side (it may only start earlier and end later)."""
+    if not math.isfinite(t_max) or t_max <= 0.0:
+        raise ValueError(f"hazard_window: t_max must be a finite horizon > 0, got {t_max}")
+    t, covered = travel
+    step = float(t[1] - t[0])
+    upper = ego.reach_front(heading_max) + obstacle.half_length
+    lower = -(ego.reach_rear(heading_max) + obstacle.half_length)
+    t_obj = np.minimum(t, obstacle.t_stop)
+    x_obj = obstacle.x + obstacle.vx * t_obj + 0.5 * obstacle.ax * t_obj**2
+    offset = x_obj - (ego_x + covered)
+    inside = (offset > lower) & (offset < upper) & (t <= t_max)
+    if not inside.any():
+        return None
+    k_enter = int(np.argmax(inside))
+    after = np.flatnonzero(~inside[k_enter:])
+    t_enter = max(float(t[k_enter]) - step, 0.0)
+    t_exit = float(t[k_enter + after[0]]) if after.size else math.inf
+    t_end = min(t_exit, t_max)
+    ys = (obstacle.y_at(t_enter), obstacle.y_at(t_end))
+    return HazardWindow(
+        track_id=track_id,
+        t_enter=t_enter,
+        t_exit=t_exit,
+        y_low=min(ys) - obstacle.half_width,
+        y_high=max(ys) + obstacle.half_width,
+    )

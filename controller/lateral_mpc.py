@@ -363,8 +363,14 @@ class LateralMpc:
                 ego.road_wheel_angle,
             ]
         )
-        s_pred = point.s + speed * cfg.model_dt * np.arange(n + 1)
-        d = speed * frame.curvature(s_pred)  # path yaw rate over the horizon
+        if plan.ax is not None and np.any(plan.ax):  # an evasion that brakes (issue 14)
+            v_pred = speed * _planned_slowing(plan, ego.t + cfg.model_dt * np.arange(n + 1))
+            steps = 0.5 * (v_pred[1:] + v_pred[:-1]) * cfg.model_dt
+            s_pred = point.s + np.concatenate(([0.0], np.cumsum(steps)))
+            d = v_pred * frame.curvature(s_pred)
+        else:
+            s_pred = point.s + speed * cfg.model_dt * np.arange(n + 1)
+            d = speed * frame.curvature(s_pred)  # path yaw rate over the horizon
         # einsum, not BLAS: a multi-threaded BLAS waking its threads for products this small
         # costs more than the products, and far more on a loaded machine
         q = np.einsum("ij,j->i", band.gx, x0) + np.einsum("ij,j->i", band.gd, d)
@@ -406,6 +412,13 @@ def _upper_triangle_csc(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     cols = np.concatenate([np.full(j + 1, j) for j in range(n)])
     indptr = np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])
     return rows, cols, indptr
+
+
+def _planned_slowing(plan: Plan, t: np.ndarray) -> np.ndarray:
+    """The plan's speed along the road at times `t` over its speed at `t[0]` (its x(t) slope)."""
+    v = np.gradient(plan.x, plan.t)
+    v_t = np.interp(t, plan.t, v)
+    return v_t / max(float(v_t[0]), 1e-6)
 
 
 def _wrap(angle: float) -> float:

@@ -33,7 +33,14 @@ import numpy as np
 
 from common.constants import G
 from controller.corridor import Corridor, build_corridor, road_edges
-from controller.hazard import EgoFootprint, HazardWindow, ObstacleMotion, hazard_window
+from controller.evasion_speed import EvasionSpeed, braking_speed
+from controller.hazard import (
+    EgoFootprint,
+    HazardWindow,
+    ObstacleMotion,
+    braking_hazard_window,
+    hazard_window,
+)
 from controller.path_qp import (
     N_STATES,
     LateralPathQP,
@@ -70,6 +77,11 @@ class PlannerConfig:
     lane_change: bool = True  # consider evasions into the neighbouring lane
     in_lane: bool = True  # consider evasions within the ego lane (returning to its centre)
     min_speed: float = 3.0  # below this the planner does not steer, m/s
+    brake_share: float = 0.0  # share of the friction left beside ay_share the evasion brakes
+    # with: brake_share * mu g * sqrt(1 - ay_share^2), planned (issue 14)
+    brake_min_speed: float = 10.0  # m/s, the evasion brakes down to this speed, no lower
+    brake_delay: float = 0.5  # s, the planned braking acts this long after it is commanded
+    # (the controller's tau1 + tau2 / 2); less when the ego already decelerates
     replan_period: float = 0.1  # s
     replan_reset: float = 0.5  # start a replan from the measured state beyond this offset, m
     qp_eps: float = 1e-3  # OSQP tolerance before polishing (polishing solves the active set)
@@ -99,6 +111,9 @@ class PlannerConfig:
             "clearance",
             "edge_margin",
             "min_speed",
+            "brake_share",
+            "brake_min_speed",
+            "brake_delay",
             "replan_reset",
             "weight_vy",
             "weight_ay",
@@ -140,6 +155,25 @@ class _Start:
     vy: float
     ay: float
     speed: float
+    a_now: float = 0.0  # m/s^2, the ego's present deceleration (>= 0)
+    since: float = 0.0  # s since the evasion began (its braking is planned from then)
+    profile: EvasionSpeed | None = None  # the planned braking; None: the speed held
+
+    def speeds(self, t: np.ndarray) -> np.ndarray:
+        """The planned speed along the road at times `t` from the start."""
+        if self.profile is None:
+            return np.full_like(t, self.speed)
+        return self.profile.speed(t)
+
+    def travel(self, t: np.ndarray) -> np.ndarray:
+        """The distance along the road covered by times `t` from the start."""
+        if self.profile is None:
+            return self.speed * t
+        return self.profile.travel(t)
+
+    @property
+    def lowest_speed(self) -> float:
+        return self.speed if self.profile is None else self.profile.lowest
 
 
 @dataclass(frozen=True)
@@ -197,7 +231,7 @@ class EvasionPlannerQP:
 
     def plan(self, ego: EgoState, targets: tuple[Target, ...], road: RoadInfo) -> PlanResult:
         """Plan an evasion from scratch (cold start, seeded with a jerk-limited profile)."""
-        start = self._start_from(ego)
+        start = self._braking(self._start_from(ego), road)
         problem = self._check(start, road)
         if problem:
             return PlanResult(False, problem)
@@ -246,11 +280,17 @@ class EvasionPlannerQP:
         cfg = self.config
         if ego.t < previous.t[0] + cfg.replan_period - 1e-9:
             return PlanResult(True, "previous plan held until the next replan", previous)
-        measured = self._start_from(ego)
+        mem = self._memory if self._memory is not None and self._memory.plan is previous else None
+        if mem is not None:
+            began = mem.start.t - mem.start.since
+        else:  # a plan this planner did not keep: braking only if it was braking
+            braking = previous.ax is not None and bool(np.any(previous.ax))
+            began = float(previous.t[0]) if braking else -math.inf
+        measured = replace(self._start_from(ego), since=ego.t - began)
+        measured = self._braking(measured, road)
         problem = self._check(measured, road)
         if problem:
             return PlanResult(False, problem)
-        mem = self._memory if self._memory is not None and self._memory.plan is previous else None
         if mem is None:
             side, kind, y_end, origin = self._evasion_of(previous, road)
             start, seed, seed_dual = measured, None, None
@@ -292,7 +332,31 @@ class EvasionPlannerQP:
             vy=ego.vx * s + v_lat_body * c,
             ay=ego.ax * s + ego.ay * c,
             speed=ego.vx * c - v_lat_body * s,
+            a_now=max(-(ego.ax * c - ego.ay * s), 0.0),
         )
+
+    def _braking(self, start: _Start, road: RoadInfo) -> _Start:
+        """The start with the evasion's braking: what the friction circle leaves beside the
+        lateral share, down to `brake_min_speed` (issue 14: braking continues while steering)."""
+        cfg = self.config
+        if cfg.brake_share <= 0.0 or not start.speed > cfg.brake_min_speed:
+            return start
+        mu_g = road.mu_estimate * G
+        if not cfg.jerk_max * start.since < cfg.ay_share * mu_g:
+            return start
+        profile = braking_speed(
+            start.speed,
+            cfg.horizon,
+            mu_g=mu_g,
+            since=start.since,
+            a_share=cfg.ay_share * mu_g,
+            jerk=cfg.jerk_max,
+            share=cfg.brake_share,
+            delay=cfg.brake_delay,
+            floor=cfg.brake_min_speed,
+            a_now=start.a_now,
+        )
+        return replace(start, profile=profile)
 
     def _check(self, start: _Start, road: RoadInfo) -> str:
         road_edges(road)
@@ -305,37 +369,50 @@ class EvasionPlannerQP:
             return f"ego speed {start.speed:.2f} m/s below min_speed {self.config.min_speed} m/s"
         return ""
 
-    def _vy_limit(self, speed: float) -> float:
-        return min(self.config.vy_max, speed * math.tan(self.config.heading_max))
+    def _vy_limit(self, speed: float | np.ndarray) -> float | np.ndarray:
+        return np.minimum(self.config.vy_max, speed * math.tan(self.config.heading_max))
 
-    def _ay_limit(self, speed: float, mu: float) -> float:
+    def _ay_limit(self, speed: float | np.ndarray, mu: float) -> float | np.ndarray:
         """Bound on the reference point's a_y so that the CG's stays within ay_share * mu * g.
 
         The CG's lateral acceleration is A's plus lr times the yaw acceleration, about
         lr * j_y / v; the bound keeps room for that at the jerk limit (at least half the share).
         """
         share = self.config.ay_share * mu * G
-        return max(share - self.vehicle.lr * self.config.jerk_max / speed, 0.5 * share)
+        return np.maximum(share - self.vehicle.lr * self.config.jerk_max / speed, 0.5 * share)
 
     def _heading_max(self, speed: float) -> float:
-        return math.atan2(self._vy_limit(speed), speed)
+        return math.atan2(float(self._vy_limit(speed)), speed)
 
     def _lane_centre(self, y: float, road: RoadInfo) -> float:
         return road.lane_index(y) * road.lane_width
 
     def _windows(self, start: _Start, targets: tuple[Target, ...]) -> tuple[HazardWindow, ...]:
-        th = self._heading_max(start.speed)
+        th = self._heading_max(start.lowest_speed)
         found = []
         for target in targets:
+            motion = ObstacleMotion.from_target(target)
             w = hazard_window(
                 target.track_id,
-                ObstacleMotion.from_target(target),
+                motion,
                 start.x,
                 start.speed,
                 self.footprint,
                 th,
                 self.config.horizon,
             )
+            if start.profile is not None:  # braking as planned, or later or less than planned
+                travel = (start.profile.t, start.profile.s)
+                braking = braking_hazard_window(
+                    target.track_id,
+                    motion,
+                    start.x,
+                    travel,
+                    self.footprint,
+                    th,
+                    self.config.horizon,
+                )
+                w = _union(w, braking)
             if w is not None:
                 found.append(_may_stop_drifting(w, target))
         return tuple(found)
@@ -357,20 +434,25 @@ class EvasionPlannerQP:
         elapsed = measured.t - mem.start.t
         k = min(int(math.floor(elapsed / cfg.dt + 1e-9)), cfg.samples - 1)
         tau = elapsed - k * cfg.dt
-        # the previous path where the ego is along the road (it may have braked since), its
-        # slope and curvature at the present speed
-        along = min(max((measured.x - mem.start.x) / mem.start.speed, 0.0), self.t_rel[-1])
+        # the previous path where the ego is along the road (it may have braked otherwise than
+        # planned), its slope and curvature at the present speed
+        if mem.start.profile is None:
+            along = min(max((measured.x - mem.start.x) / mem.start.speed, 0.0), self.t_rel[-1])
+        else:
+            along = float(
+                np.interp(measured.x - mem.start.x, mem.start.profile.s, mem.start.profile.t)
+            )
         ks = min(int(math.floor(along / cfg.dt + 1e-9)), cfg.samples - 1)
         ts = along - ks * cfg.dt
         y, vy, ay, j = mem.states[ks]
-        ratio = measured.speed / mem.start.speed
+        ratio = measured.speed / float(mem.start.speeds(np.array([along]))[0])
         planned = (
             y + vy * ts + 0.5 * ay * ts**2 + j * ts**3 / 6.0,
             (vy + ay * ts + 0.5 * j * ts**2) * ratio,
             (ay + j * ts) * ratio**2,
         )
         if abs(planned[0] - measured.y) <= cfg.replan_reset:
-            start = _Start(measured.t, measured.x, *planned, measured.speed)
+            start = replace(measured, y=planned[0], vy=planned[1], ay=planned[2])
         else:
             start = measured
         t_old = mem.start.t + self.t_rel
@@ -430,7 +512,7 @@ class EvasionPlannerQP:
             (right + cfg.edge_margin, left - cfg.edge_margin),
             windows,
             self.footprint,
-            self._heading_max(start.speed),
+            self._heading_max(start.lowest_speed),
             cfg.end_tolerance,
             margin,
             target_lane,
@@ -467,8 +549,9 @@ class EvasionPlannerQP:
         """Per-sample state bounds: corridor, vehicle limits, end state, the initial state."""
         cfg = self.config
         n = cfg.samples
-        v_lim = self._vy_limit(start.speed)
-        a_lim = self._ay_limit(start.speed, mu)
+        speeds = start.speeds(self.t_rel)
+        v_lim = self._vy_limit(speeds)
+        a_lim = self._ay_limit(speeds, mu)
         lower = np.empty((n, N_STATES))
         upper = np.empty((n, N_STATES))
         lower[:, 0], upper[:, 0] = corridor.y_min, corridor.y_max
@@ -482,7 +565,8 @@ class EvasionPlannerQP:
         lower[-1, 1:3] = -cfg.end_vy_tolerance, -cfg.end_ay_tolerance
         upper[-1, 1:3] = cfg.end_vy_tolerance, cfg.end_ay_tolerance
         lower[-1, 3] = upper[-1, 3] = 0.0
-        state0 = (start.y, min(max(start.vy, -v_lim), v_lim), min(max(start.ay, -a_lim), a_lim))
+        v0, a0 = float(v_lim[0]), float(a_lim[0])
+        state0 = (start.y, min(max(start.vy, -v0), v0), min(max(start.ay, -a0), a0))
         lower[0, :3] = upper[0, :3] = state0
         return lower, upper
 
@@ -556,13 +640,15 @@ class EvasionPlannerQP:
     def _to_plan(self, start: _Start, cand: Candidate) -> Plan:
         """The reference point's QP states as the CG path tracking follows (kinematic vehicle)."""
         assert cand.solution is not None
-        lr, v = self.vehicle.lr, start.speed
+        lr, v = self.vehicle.lr, start.speeds(self.t_rel)
         y, vy, ay, j = cand.solution.states.T
-        x = start.x + v * self.t_rel
+        x = start.x + start.travel(self.t_rel)
+        ax = np.zeros_like(v) if start.profile is None else -start.profile.brake_demand(self.t_rel)
         heading = np.arctan2(vy, v)
         den = v * v + vy * vy
         rate = v * ay / den
         rate_dot = v * j / den - 2.0 * v * ay * ay * vy / den**2
+        rate_dot = rate_dot + ax * ay * (vy * vy - v * v) / den**2  # the speed's own change
         c, s = np.cos(heading), np.sin(heading)
         shift = lr * s
         corridor = cand.corridor
@@ -575,6 +661,7 @@ class EvasionPlannerQP:
             heading=heading,
             curvature=rate / np.sqrt(den),
             side=cand.side,
+            ax=ax,
             corridor_min=corridor.y_min + shift,
             corridor_max=corridor.y_max + shift,
             hazard_windows=tuple(
@@ -602,6 +689,19 @@ def _bounded_clearance(nominal: Corridor, wide: Corridor, kind: str, tolerance: 
     if s > 0:
         return replace(nominal, y_min=low, y_max=high)
     return replace(nominal, y_min=-high, y_max=-low)
+
+
+def _union(a: HazardWindow | None, b: HazardWindow | None) -> HazardWindow | None:
+    """The window covering both (the ego at its speed held and braking as planned)."""
+    if a is None or b is None:
+        return a if b is None else b
+    return replace(
+        a,
+        t_enter=min(a.t_enter, b.t_enter),
+        t_exit=max(a.t_exit, b.t_exit),
+        y_low=min(a.y_low, b.y_low),
+        y_high=max(a.y_high, b.y_high),
+    )
 
 
 def _may_stop_drifting(window: HazardWindow, target: Target) -> HazardWindow:

@@ -166,6 +166,7 @@ class Plan:
     corridor_min: np.ndarray
     corridor_max: np.ndarray
     hazard_windows: tuple[tuple[float, float, int], ...] = ()
+    ax: np.ndarray | None = None  # m/s^2, acceleration demand along the road (None: none)
 
 
 @dataclass(frozen=True)
