@@ -33,6 +33,7 @@ from dataclasses import replace
 import numpy as np
 
 from common.constants import G
+from controller.brake_demand import BrakeDemandLog
 from controller.decision import (
     DecisionConfig,
     DecisionStateMachine,
@@ -109,6 +110,7 @@ class Controller:
         self._tracker = Tracker(tracking, vehicle)
         self._selector = TargetSelector(decision, vehicle)
         self._machine = DecisionStateMachine(decision)
+        self._demands = BrakeDemandLog(decision.tau1 + decision.tau2 + 0.1)
         self.reset()
 
     def reset(self) -> None:
@@ -116,6 +118,7 @@ class Controller:
         self._tracker.reset()
         self._selector.reset()
         self._machine.reset()
+        self._demands.reset()
         for part in (self._planner, self._lateral, self._longitudinal):
             part.reset()
         self._t: float | None = None
@@ -145,7 +148,13 @@ class Controller:
         threats = [th.target for th in selection.threats]
         band = 0.5 * self._vehicle.width + self._cfg.corridor_margin
         risk = assess_risk(
-            threats, v_ego, road.mu_estimate, self._cfg, max(-ego.ax, 0.0), (ego.y, band)
+            threats,
+            v_ego,
+            road.mu_estimate,
+            self._cfg,
+            max(-ego.ax, 0.0),
+            (ego.y, band),
+            lambda decel: self._demands.elapsed(ego.t, decel),
         )
         if self._lane is None:
             self._lane = road.lane_index(ego.y)
@@ -204,6 +213,7 @@ class Controller:
         command, a_target, ax_limit, plan, lateral = self._command(
             mode, decision.standstill_hold, ego, road, risk, v_ego
         )
+        self._demands.record(ego.t, command.brake_decel)
         return command, self._diagnostics(
             decision.reason, mode, risk, selection, a_target, ax_limit, plan, lateral, extra
         )
@@ -378,7 +388,8 @@ class Controller:
             plan = self._evasion
             ay_now = float(np.interp(ego.t, plan.t, np.abs(plan.ay)))
             ax_limit = math.sqrt(max(mu_g**2 - ay_now**2, 0.0))
-            a_target = -min(self._evasion_decel, ax_limit)
+            planned = 0.0 if plan.ax is None else -float(np.interp(ego.t, plan.t, plan.ax))
+            a_target = -min(max(self._evasion_decel, planned), ax_limit)
         else:
             lane_centre = self._lane * road.lane_width
             plan = self._lane_keeping(ego, lane_centre, road.lane_width)
