@@ -235,8 +235,17 @@ class Controller:
             later = tuple(advanced(t, v_ego, dt) for t in selection.targets)
             return self._checked_plan(ego_then, later, road).feasible
 
+        lateral = (ego.y, band)
         point = last_point(
-            threats, ego, v_ego, road.mu_estimate, self._cfg, a_ego, (ego.y, band), steer_later
+            threats,
+            ego,
+            v_ego,
+            road.mu_estimate,
+            self._cfg,
+            a_ego,
+            lateral,
+            risk.limit_gap,
+            steer_later,
         )
         return with_last_point(risk, threats, v_ego, self._cfg, a_ego, point)
 

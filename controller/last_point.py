@@ -7,13 +7,16 @@ models, it asks whether waiting `last_point_lookahead` seconds would still leave
 - braking: the ego and every in-lane threat moved on by the look-ahead (the ego at its present
   deceleration), full braking at the friction limit from there (`braking_min_gap`, the brake's
   dead time and build-up included) still leaves `brake_margin`;
-- steering (asked only when braking could not wait): the planner still finds an evasion, whose
-  predicted clearance holds, from that later state.
+- steering (asked only when braking could not wait and braking from now does not avoid
+  either): the planner still finds an evasion, whose predicted clearance holds, from that
+  later state.
 
-While either holds, the in-lane threats are at most a warning (the warnings stay as they are);
-when neither does, the threats that braking from later would not avoid are critical, and the
-decision brakes if braking from now still avoids, else evades. Oncoming threats keep their
-TTC^-1 levels.
+Braking is preferred where it avoids (issue 14: steer only where braking cannot avoid; UN R152
+asks for braking): when braking could not wait but braking from now still avoids, this is the
+last point to brake and the threats are critical, so the decision brakes. Otherwise the
+threats stay at most a warning (the warnings stay as they are) until neither braking nor an
+evasion could wait, and the decision evades, else pre-crash brakes. Oncoming threats keep
+their TTC^-1 levels.
 """
 
 from __future__ import annotations
@@ -30,14 +33,20 @@ from controller.types import EgoState, MotionClass, Target
 @dataclass(frozen=True)
 class LastPoint:
     """What waiting the look-ahead would leave: the smallest gap full braking from then keeps
-    (m, over all in-lane threats), and whether an evasion from then is still found."""
+    (m, over all in-lane threats), whether braking could wait (that gap keeps `brake_margin`),
+    whether braking from now avoids, and whether an evasion from then is still found."""
 
     brake_gap: float
-    steer_later: bool | None  # None: not asked (braking could still wait)
+    brake_waits: bool
+    brake_now_avoids: bool
+    steer_later: bool | None  # None: not asked (braking could wait, or avoids from now)
 
     @property
     def act_now(self) -> bool:
-        return self.steer_later is False
+        """The last point to brake (braking avoids now, not later), or to steer."""
+        if self.brake_waits:
+            return False
+        return self.brake_now_avoids or self.steer_later is False
 
 
 def advanced(target: Target, v_ego: float, dt: float) -> Target:
@@ -63,9 +72,12 @@ def last_point(
     cfg: DecisionConfig,
     a_ego: float,
     lateral: tuple[float, float],
+    brake_now_gap: float,
     steer_later: Callable[[EgoState, float], bool],
 ) -> LastPoint:
-    """The last-point test of this cycle; `steer_later(ego_then, dt)` asks the planner."""
+    """The last-point test of this cycle; `brake_now_gap` is the gap full braking at the friction
+    limit from now keeps (`RiskAssessment.limit_gap`), `steer_later(ego_then, dt)` asks the
+    planner."""
     dt = cfg.last_point_lookahead
     in_lane = [t for t in threats if t.motion is not MotionClass.ONCOMING]
     v_then = max(v_ego - a_ego * dt, 0.0)
@@ -77,9 +89,12 @@ def last_point(
         ),
         default=float("inf"),
     )
+    now_avoids = brake_now_gap >= cfg.brake_margin
     if gap >= cfg.brake_margin:
-        return LastPoint(gap, None)
-    return LastPoint(gap, steer_later(ego_advanced(ego, dt), dt))
+        return LastPoint(gap, True, now_avoids, None)
+    if now_avoids:
+        return LastPoint(gap, False, True, None)
+    return LastPoint(gap, False, False, steer_later(ego_advanced(ego, dt), dt))
 
 
 def with_last_point(
@@ -99,7 +114,8 @@ def with_last_point(
             if point.act_now:
                 why = (
                     f"{r.reason}; last point: braking from +{cfg.last_point_lookahead:g} s "
-                    f"leaves {point.brake_gap:.2f} m, no evasion from then"
+                    f"leaves {point.brake_gap:.2f} m, "
+                    + ("braking from now avoids" if point.brake_now_avoids else "no evasion then")
                 )
                 r = replace(r, level=RiskLevel.CRITICAL, reason=why)
             else:

@@ -56,7 +56,8 @@ def _need() -> float:
 def test_braking_that_can_wait_neither_asks_the_planner_nor_acts() -> None:
     planner = _Planner(False)
     target = _stopped_car(_need() + 0.3)  # 0.3 m beyond the last point to brake
-    point = last_point([target], _ego(), V, MU, CFG, 0.0, LATERAL, planner)
+    now = assess_risk([target], V, MU, CFG, 0.0, LATERAL).limit_gap
+    point = last_point([target], _ego(), V, MU, CFG, 0.0, LATERAL, now, planner)
     assert planner.asked == [] and not point.act_now
     # the prediction integrates the build-up on a 20 ms grid (left sums): up to 0.25 m short
     assert CFG.brake_margin + 0.05 <= point.brake_gap <= CFG.brake_margin + 0.3
@@ -66,18 +67,35 @@ def test_braking_that_can_wait_neither_asks_the_planner_nor_acts() -> None:
 
 
 @pytest.mark.req("LIM-004")
-def test_past_the_last_point_to_brake_the_planner_decides_from_the_later_state() -> None:
+def test_just_past_the_last_point_to_brake_it_brakes_without_asking_the_planner() -> None:
+    # braking is preferred where it avoids (issue 14; R152 asks for braking): 0.3 m inside the
+    # last point to brake, braking from now still stops about V * look-ahead = 2 m further back
+    planner = _Planner(True)
     target = _stopped_car(_need() - 0.3)
+    risk = assess_risk([target], V, MU, CFG, 0.0, LATERAL)
+    # 2 m - 0.3 m beyond the margin, less up to 0.3 m of the prediction's left sums (above)
+    expected = CFG.brake_margin + V * CFG.last_point_lookahead - 0.3
+    assert expected - 0.3 <= risk.limit_gap <= expected
+    point = last_point([target], _ego(), V, MU, CFG, 0.0, LATERAL, risk.limit_gap, planner)
+    assert planner.asked == [] and point.act_now and point.brake_now_avoids
+    later = with_last_point(risk, [target], V, CFG, 0.0, point)
+    assert later.level is RiskLevel.CRITICAL and later.braking_avoids(CFG.brake_margin)
+
+
+@pytest.mark.req("LIM-004")
+def test_where_braking_from_now_cannot_avoid_the_planner_decides_from_the_later_state() -> None:
+    # V * look-ahead + 0.3 m inside the last point to brake: braking from now misses the margin
+    target = _stopped_car(_need() - V * CFG.last_point_lookahead - 0.3)
     for feasible in (True, False):
         planner = _Planner(feasible)
-        point = last_point([target], _ego(), V, MU, CFG, 0.0, LATERAL, planner)
+        risk = assess_risk([target], V, MU, CFG, 0.0, LATERAL)
+        assert risk.limit_gap < CFG.brake_margin
+        point = last_point([target], _ego(), V, MU, CFG, 0.0, LATERAL, risk.limit_gap, planner)
         ((later, dt),) = planner.asked
         assert dt == CFG.last_point_lookahead
         assert later.t == pytest.approx(0.1) and later.x == pytest.approx(V * 0.1)
         assert point.act_now is (not feasible)
-        risk = with_last_point(
-            assess_risk([target], V, MU, CFG, 0.0, LATERAL), [target], V, CFG, 0.0, point
-        )
+        risk = with_last_point(risk, [target], V, CFG, 0.0, point)
         assert (risk.level is RiskLevel.CRITICAL) is (not feasible)
         assert risk.level >= RiskLevel.WARNING  # the warning stays
 
