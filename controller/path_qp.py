@@ -17,7 +17,12 @@ one, and the objective is normalised by its largest entry. The matrices and the 
 are built once per horizon; each solve only updates the bounds, resets rho (so a result never
 depends on earlier solves) and sets the initial iterate from a seed. Termination is at a
 moderate tolerance followed by solution polishing (an exact solve on the active set); when
-polishing fails, the solve continues from its iterate at a tight tolerance.
+polishing fails (the active set is not identified yet), the solve continues from its iterate
+at a tolerance ten times tighter and polishes again, down to a tight one (issue 18: one long
+tight-tolerance solve took up to 5485 iterations where polishing succeeds after a few hundred).
+The step size rho starts at 1 (the corridors keep many bounds active; measured on the planner
+bench it halves the iterations against 0.1) and adapts every 25 iterations (a fixed interval:
+a time-based one is not deterministic). `max_iter` bounds the iterations of one whole solve.
 """
 
 from __future__ import annotations
@@ -82,7 +87,18 @@ class LateralPathQP:
         self._p_diag = np.tile(diag / self.cost_scale, n)
         self._p_diag[-1] = 0.0  # the last jerk acts on no interval
         self._n_dyn = 3 * (n - 1)
-        self._eps, self._eps_fallback = eps, eps_polish_fallback
+        if not 0.0 < eps_polish_fallback <= eps or max_iter < 1:
+            raise ValueError(
+                "LateralPathQP: need 0 < eps_polish_fallback <= eps and max_iter >= 1, got "
+                f"{eps_polish_fallback}, {eps}, {max_iter}"
+            )
+        self._max_iter = max_iter
+        # the tolerances polishing is tried at: eps, eps/10, ... down to eps_polish_fallback
+        steps = int(np.floor(np.log10(eps / eps_polish_fallback) + 1e-9))
+        ladder = [eps / 10.0**k for k in range(steps + 1)]
+        if ladder[-1] > eps_polish_fallback * (1.0 + 1e-9):
+            ladder.append(eps_polish_fallback)
+        self._eps_ladder = tuple(ladder)
         # exact step of the scaled states over one sample (rows y, v, a; columns y, v, a, j)
         h = dt / time_scale
         self._step = np.array(
@@ -99,7 +115,7 @@ class LateralPathQP:
             polish_refine_iter=5,
             adaptive_rho=True,
             adaptive_rho_interval=25,  # fixed: a time-based interval is not deterministic
-            rho=0.1,
+            rho=1.0,
             sigma=1e-6,
             scaling=10,
             check_termination=5,
@@ -160,26 +176,30 @@ class LateralPathQP:
         upper: np.ndarray,
         seed: np.ndarray,
         seed_dual: np.ndarray | None = None,
+        max_iter: int | None = None,
     ) -> QPSolution:
-        """Solve with these bounds from this initial iterate (physical (n, 4) seed)."""
+        """Solve with these bounds from this initial iterate (physical (n, 4) seed), in at most
+        `max_iter` iterations (default: the problem's own bound)."""
         if np.any(lower > upper):
             k = int(np.flatnonzero(np.any(lower > upper, axis=1))[0])
             return self._failure(f"bounds cross at sample {k}")
+        budget = self._max_iter if max_iter is None else max_iter
+        if budget < 1:
+            raise ValueError(f"LateralPathQP.solve: max_iter must be >= 1, got {max_iter}")
         lo, hi = self.bounds(lower, upper)
         self._solver.update(l=lo, u=hi)
         self._solver.update_settings(rho=self._settings["rho"])
         dual = np.zeros(self._n_dyn + self.size) if seed_dual is None else seed_dual
         self._solver.warm_start(x=(seed / self.unit).ravel(), y=dual)
-        res = self._solver.solve(raise_error=False)
-        iterations = int(res.info.iter)
-        solved = res.info.status_val == SOLVED
-        if solved and res.info.status_polish != 1:
-            # polishing did not find the active set: go on from this iterate, tighter
-            self._solver.update_settings(eps_abs=self._eps_fallback, eps_rel=self._eps_fallback)
+        iterations = 0
+        for eps in self._eps_ladder:
+            # each step goes on from the last one's iterate (OSQP keeps it), tighter
+            self._solver.update_settings(eps_abs=eps, eps_rel=eps, max_iter=budget - iterations)
             res = self._solver.solve(raise_error=False)
-            self._solver.update_settings(eps_abs=self._eps, eps_rel=self._eps)
             iterations += int(res.info.iter)
             solved = res.info.status_val == SOLVED
+            if not solved or res.info.status_polish == 1 or iterations >= budget:
+                break
         status = str(res.info.status)
         if not solved:
             return self._failure(status, iterations)

@@ -75,6 +75,9 @@ class PlannerConfig:
     qp_eps: float = 1e-3  # OSQP tolerance before polishing (polishing solves the active set)
     qp_eps_fallback: float = 1e-6  # tolerance to go on with when polishing fails
     qp_max_iter: int = 4000
+    # an aimed clearance corridor not solved within this many iterations gives way to the
+    # nominal one (issue 18: a near-infeasible aim ran to the 4000-iteration cap)
+    qp_aim_max_iter: int = 400
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -110,6 +113,11 @@ class PlannerConfig:
             raise ValueError(
                 "PlannerConfig: qp_eps and qp_eps_fallback must be > 0 and qp_max_iter >= 1, got "
                 f"{self.qp_eps}, {self.qp_eps_fallback}, {self.qp_max_iter}"
+            )
+        if not 1 <= self.qp_aim_max_iter <= self.qp_max_iter:
+            raise ValueError(
+                "PlannerConfig.qp_aim_max_iter must be in [1, qp_max_iter], got "
+                f"{self.qp_aim_max_iter}"
             )
         if not (self.lane_change or self.in_lane):
             raise ValueError("PlannerConfig: at least one of lane_change, in_lane must be true")
@@ -399,7 +407,9 @@ class EvasionPlannerQP:
             wide = self._corridor(start, road, windows, evasion, cfg.clearance)
             if not wide.blocked:
                 aimed = _bounded_clearance(nominal, wide, kind, cfg.end_tolerance)
-                cand = self._solve(start, aimed, road.mu_estimate, side, kind, seed, seed_dual)
+                cand = self._solve(
+                    start, aimed, road.mu_estimate, side, kind, seed, seed_dual, cfg.qp_aim_max_iter
+                )
                 if cand.solution is not None:
                     return cand
         return self._solve(start, nominal, road.mu_estimate, side, kind, seed, seed_dual)
@@ -446,6 +456,7 @@ class EvasionPlannerQP:
         kind: str,
         seed: np.ndarray | None,
         seed_dual: np.ndarray | None,
+        max_iter: int | None = None,
     ) -> Candidate:
         """The QP's path through `corridor` within the vehicle limits, or why there is none."""
         if corridor.blocked:
@@ -456,7 +467,7 @@ class EvasionPlannerQP:
             return Candidate(side, kind, corridor, None, unreachable)
         if seed is None:
             seed = self._seed(start, corridor)
-        sol = self.qp.solve(lower, upper, seed, seed_dual)
+        sol = self.qp.solve(lower, upper, seed, seed_dual, max_iter)
         if not sol.solved:
             return Candidate(side, kind, corridor, None, f"QP {sol.status} ({sol.iterations} it)")
         return Candidate(side, kind, corridor, sol, "")

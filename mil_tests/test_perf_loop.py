@@ -1,11 +1,14 @@
 """Issue 18, the Python loop and the planner: the path QP's work is bounded on the bench's
-problems, and the MPC's direct solver calls give the documented interface's commands bit for bit.
+problems, its answers are the optimum (by clarabel), and the MPC's direct solver calls give the
+documented interface's commands bit for bit.
 
-No time is measured here (speed is `mil bench --json`'s); the QP's work is counted in active-set
+No time is measured here (speed is `mil bench --json`'s); the QP's work is counted in ADMM
 iterations, a deterministic figure.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -17,45 +20,103 @@ from controller.planner import EvasionPlannerQP, PlannerConfig
 from controller.vehicle import VehicleConfig
 from mil.benchmarks.planner import advance, problems
 from mil.scripted_plans import lane_change_plan
+from mil_tests.test_path_qp import DT, N, _clarabel
 
 VEHICLE = VehicleConfig()
-# Active-set iterations one solve may take: four per unknown (the 50 jerks of a 5 s horizon).
-# ADMM took up to 5485 on these problems and 4000 (its cap) to give up on an infeasible aim.
-ITERATION_BOUND = 200
+# ADMM iterations a nominal-corridor solve may take: twice the worst measured on these problems
+# (105); before issue 18's change its tight-tolerance fallback took up to 5485 on an aimed one.
+NOMINAL_ITERATION_BOUND = 200
 
 
-@pytest.mark.req("PRL-001")
-def test_every_bench_solve_ends_in_bounded_iterations_and_every_problem_is_planned(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
-    solves: list[path_qp.QPSolution] = []
+@dataclasses.dataclass(frozen=True)
+class _Solve:
+    """One QP solve the planner made: its bounds, its iteration budget (None: the nominal
+    corridor's, the solver's own cap) and the answer."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    budget: int | None
+    solution: path_qp.QPSolution
+
+
+@pytest.fixture(scope="module")
+def bench_solves() -> tuple[int, int, int, list[_Solve]]:
+    """Plan and replan every bench problem, recording every QP solve."""
+    solves: list[_Solve] = []
     solve = path_qp.LateralPathQP.solve
 
-    def recording(self, lower, upper, seed_dual=None):
-        solution = solve(self, lower, upper, seed_dual)
-        solves.append(solution)
+    def recording(self, lower, upper, seed, seed_dual=None, max_iter=None):
+        solution = solve(self, lower, upper, seed, seed_dual, max_iter)
+        solves.append(_Solve(lower.copy(), upper.copy(), max_iter, solution))
         return solution
 
-    monkeypatch.setattr(path_qp.LateralPathQP, "solve", recording)
     config = PlannerConfig()
     planner = EvasionPlannerQP(config, VEHICLE)
     cases = problems()
     planned = replanned = 0
-    for _kind, ego, targets, road in cases:
-        result = planner.plan(ego, targets, road)
-        if not result.feasible:
-            continue
-        planned += 1
-        later = advance(ego, result.plan, config.replan_period, VEHICLE)
-        replanned += planner.replan(later, targets, road, result.plan).feasible
-    assert planned == len(cases)  # the issue: success rate still 1.0
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(path_qp.LateralPathQP, "solve", recording)
+        for _kind, ego, targets, road in cases:
+            result = planner.plan(ego, targets, road)
+            if not result.feasible:
+                continue
+            planned += 1
+            later = advance(ego, result.plan, config.replan_period, VEHICLE)
+            replanned += planner.replan(later, targets, road, result.plan).feasible
+    return len(cases), planned, replanned, solves
+
+
+@pytest.mark.req("PRL-001")
+def test_every_bench_solve_ends_in_bounded_iterations_and_every_problem_is_planned(
+    bench_solves,
+) -> None:
+    cases, planned, replanned, solves = bench_solves
+    config = PlannerConfig()
+    assert planned == cases  # the issue: success rate still 1.0
     assert replanned == planned
-    assert len(solves) > len(cases)
-    statuses = {s.status for s in solves}
-    # an infeasible clearance aim is proven so, never left at an iteration limit
-    assert statuses <= {"solved", "primal infeasible"}, statuses
-    worst = max(s.iterations for s in solves)
-    assert worst <= ITERATION_BOUND, worst
+    nominal = [s.solution for s in solves if s.budget is None]
+    aimed = [s for s in solves if s.budget is not None]
+    assert len(nominal) > 20 and len(aimed) > cases
+    # a nominal corridor is solved, in bounded work
+    assert {s.status for s in nominal} == {"solved"}
+    assert max(s.iterations for s in nominal) <= NOMINAL_ITERATION_BOUND
+    # an aimed clearance corridor is solved, proven infeasible or given up at its own budget
+    # (the nominal corridor then plans), never run to the solver's cap
+    assert {s.budget for s in aimed} == {config.qp_aim_max_iter}
+    assert config.qp_aim_max_iter < config.qp_max_iter
+    for s in aimed:
+        sol = s.solution
+        assert sol.iterations <= config.qp_aim_max_iter, sol
+        if not sol.solved and sol.status != "primal infeasible":
+            assert sol.iterations == config.qp_aim_max_iter, sol.status
+    given_up = sum(not s.solution.solved for s in aimed)
+    assert given_up <= 0.03 * len(aimed), given_up
+
+
+@pytest.mark.req("PRL-003")
+def test_every_bench_solution_is_the_optimum_and_infeasibility_is_confirmed(
+    bench_solves,
+) -> None:
+    _cases, _planned, _replanned, solves = bench_solves
+    config = PlannerConfig()
+    assert (config.samples, config.dt) == (N, DT)
+    weights = (config.weight_vy, config.weight_ay, config.weight_jerk)
+    solved = infeasible = 0
+    for i, s in enumerate(solves):
+        sol = s.solution
+        if not sol.solved and sol.status != "primal infeasible":
+            continue  # given up at the aim budget: nothing claimed
+        ref = _clarabel(s.lower, s.upper, weights)
+        if sol.solved:
+            assert str(ref.status) == "Solved", (i, ref.status)
+            assert sol.objective == pytest.approx(ref.obj_val, rel=1e-3, abs=1e-9), i
+            assert np.all(sol.states >= s.lower - path_qp.BOUND_TOLERANCE), i
+            assert np.all(sol.states <= s.upper + path_qp.BOUND_TOLERANCE), i
+            solved += 1
+        else:
+            assert "Infeasible" in str(ref.status), (i, ref.status)
+            infeasible += 1
+    assert solved > 500, solved
 
 
 class _DocumentedApi:

@@ -30,8 +30,8 @@ def _planned(config: PlannerConfig):
     solved = []
     solve = planner.qp.solve
 
-    def recording(lower, upper, seed, seed_dual=None):
-        solution = solve(lower, upper, seed, seed_dual)
+    def recording(lower, upper, seed, seed_dual=None, max_iter=None):
+        solution = solve(lower, upper, seed, seed_dual, max_iter)
         solved.append((lower.copy(), upper.copy(), solution))
         return solution
 
