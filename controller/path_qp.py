@@ -124,6 +124,12 @@ class LateralPathQP:
         lo, hi = np.full((n, N_STATES), -1.0), np.full((n, N_STATES), 1.0)
         l0, u0 = self.bounds(lo, hi)
         self._solver.setup(self.P(), self.q(), self.A(), l0, u0, **self._settings)
+        # The extension's solver and settings, called directly per solve (as the lateral MPC
+        # does): the wrapper's `update` clips the bounds to OSQP_INFTY (they are finite) and
+        # caches them for derivatives, its `update_settings` walks every setting and its `solve`
+        # copies every info field; the calls and so the results are the same.
+        self._core = self._solver._solver
+        self._core_settings = self._solver.settings
 
     @property
     def size(self) -> int:
@@ -187,23 +193,27 @@ class LateralPathQP:
         if budget < 1:
             raise ValueError(f"LateralPathQP.solve: max_iter must be >= 1, got {max_iter}")
         lo, hi = self.bounds(lower, upper)
-        self._solver.update(l=lo, u=hi)
-        self._solver.update_settings(rho=self._settings["rho"])
+        core, settings = self._core, self._core_settings
+        core.update_data_vec(q=None, l=lo, u=hi)
+        core.update_rho(self._settings["rho"])
         dual = np.zeros(self._n_dyn + self.size) if seed_dual is None else seed_dual
-        self._solver.warm_start(x=(seed / self.unit).ravel(), y=dual)
+        core.warm_start((seed / self.unit).ravel(), dual)
         iterations = 0
         for eps in self._eps_ladder:
             # each step goes on from the last one's iterate (OSQP keeps it), tighter
-            self._solver.update_settings(eps_abs=eps, eps_rel=eps, max_iter=budget - iterations)
-            res = self._solver.solve(raise_error=False)
-            iterations += int(res.info.iter)
-            solved = res.info.status_val == SOLVED
-            if not solved or res.info.status_polish == 1 or iterations >= budget:
+            settings.eps_abs = settings.eps_rel = eps
+            settings.max_iter = budget - iterations
+            core.update_settings(settings)
+            core.solve()
+            info = core.info
+            iterations += int(info.iter)
+            solved = info.status_val == SOLVED
+            if not solved or info.status_polish == 1 or iterations >= budget:
                 break
-        status = str(res.info.status)
+        status = str(info.status)
         if not solved:
             return self._failure(status, iterations)
-        states = res.x.reshape(self.n, N_STATES) * self.unit
+        states = core.solution.x.reshape(self.n, N_STATES) * self.unit
         violation = float(np.max(np.maximum(lower - states, states - upper)))
         if violation > BOUND_TOLERANCE:
             return self._failure(f"inaccurate (bounds violated by {violation:.1e})", iterations)
@@ -213,7 +223,7 @@ class LateralPathQP:
             states=states,
             objective=self.objective(states),
             iterations=iterations,
-            dual=np.array(res.y),
+            dual=np.array(core.solution.y),
         )
 
     def _failure(self, status: str, iterations: int = 0) -> QPSolution:
