@@ -60,7 +60,9 @@ def test_controller_does_not_import_python_control_or_scipy_stats():
         "build_controller(load_profile('paper'))"
     )
     assert "control" not in loaded
-    assert not {m for m in loaded if m.startswith(("scipy.stats", "scipy.interpolate"))}
+    assert not {
+        m for m in loaded if m.startswith(("scipy.stats", "scipy.interpolate", "scipy.special"))
+    }
 
 
 @pytest.mark.req("PRP-002")
@@ -93,4 +95,9 @@ def test_tracker_gate_is_scipy_stats_chi_square_quantile(use_velocity):
 
     cfg = TrackingConfig(use_velocity=use_velocity)
     tracker = Tracker(cfg, VehicleConfig())
-    assert tracker._gate == chi2.ppf(cfg.gate_probability, 4 if use_velocity else 2)
+    # to 2 ulp, no longer bit for bit: the gate is computed without scipy (controller.chi_square,
+    # a quarter second of every run's imports); for 2 degrees of freedom the closed form
+    # -2 log1p(-p) and scipy's numerical inverse differ in the last bit, and no result moved
+    # (the golden master, PRF-001, is bit-identical)
+    expected = chi2.ppf(cfg.gate_probability, 4 if use_velocity else 2)
+    assert tracker._gate == pytest.approx(expected, rel=5e-16)

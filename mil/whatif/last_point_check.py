@@ -40,8 +40,26 @@ class TriggerCheck:
 
     @property
     def not_early(self) -> bool:
-        """The controller did not act more than `late` before the plant's last instant."""
+        """The controller did not act more than `late` before the plant's last instant (issue
+        15, acceptance 4: against the best branch, braking or steering)."""
         last = self.plant_last
+        if self.trigger is None or last is None:
+            return False
+        return last < self.trigger + self.late
+
+    @property
+    def braking_last(self) -> float | None:
+        """The plant's last instant for braking first: ttb while full braking from the trigger
+        still avoids on the plant, else the last instant to steer (issue 14's order: steer only
+        where braking cannot avoid)."""
+        if self.trigger is not None and self.ttb is not None and self.trigger <= self.ttb:
+            return self.ttb
+        return self.tts
+
+    @property
+    def not_early_braking_first(self) -> bool:
+        """The controller did not act more than `late` before `braking_last`."""
+        last = self.braking_last
         if self.trigger is None or last is None:
             return False
         return last < self.trigger + self.late
@@ -105,9 +123,21 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     checks = check_envelope(args.profile)
     for c in checks:
-        print(json.dumps({**asdict(c), "plant_last": c.plant_last, "not_early": c.not_early}))
-    share = sum(c.not_early for c in checks) / len(checks)
-    print(f"not early by more than {LATE:g} s: {share:.0%} of {len(checks)} cells", file=sys.stderr)
+        derived = {
+            "plant_last": c.plant_last,
+            "not_early": c.not_early,
+            "braking_last": c.braking_last,
+            "not_early_braking_first": c.not_early_braking_first,
+        }
+        print(json.dumps({**asdict(c), **derived}))
+    n = len(checks)
+    best = sum(c.not_early for c in checks) / n
+    first = sum(c.not_early_braking_first for c in checks) / n
+    print(
+        f"not early by more than {LATE:g} s: {best:.0%} of {n} cells against the best branch, "
+        f"{first:.0%} against braking first",
+        file=sys.stderr,
+    )
     return 0
 
 
