@@ -211,8 +211,15 @@ def hazard_window(
             break
     if t_enter is None:
         return None
-    t_end = min(t_exit, t_max)
-    ys = (obstacle.y_at(t_enter), obstacle.y_at(t_end))
+    return _window(track_id, obstacle, t_enter, t_exit, t_max)
+
+
+def _window(
+    track_id: int, obstacle: ObstacleMotion, t_enter: float, t_exit: float, t_max: float
+) -> HazardWindow:
+    """The window from `t_enter` to `t_exit`, laterally the obstacle's extent over it (to the
+    horizon `t_max` at most)."""
+    ys = (obstacle.y_at(t_enter), obstacle.y_at(min(t_exit, t_max)))
     return HazardWindow(
         track_id=track_id,
         t_enter=t_enter,
@@ -254,12 +261,4 @@ def braking_hazard_window(
     after = np.flatnonzero(~inside[k_enter:])
     t_enter = max(float(t[k_enter]) - step, 0.0)
     t_exit = float(t[k_enter + after[0]]) if after.size else math.inf
-    t_end = min(t_exit, t_max)
-    ys = (obstacle.y_at(t_enter), obstacle.y_at(t_end))
-    return HazardWindow(
-        track_id=track_id,
-        t_enter=t_enter,
-        t_exit=t_exit,
-        y_low=min(ys) - obstacle.half_width,
-        y_high=max(ys) + obstacle.half_width,
-    )
+    return _window(track_id, obstacle, t_enter, t_exit, t_max)

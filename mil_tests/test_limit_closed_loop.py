@@ -21,16 +21,9 @@ HALF_WIDTH = 0.925  # m, the sedan
 
 def _run(mu: float, v: float, gap: float):
     from mil.runner import run_scenario
-    from mil.scenario import load_scenario
+    from mil.whatif.last_point_check import cell_scenario
 
-    overrides = {
-        SPEC.speed_path: v,
-        SPEC.friction_path: mu,
-        SPEC.gap_path: gap,
-        SPEC.x_path: gap + v * SPEC.approach_time + SPEC.half_length,
-        SPEC.duration_path: SPEC.approach_time + gap / v + v / (mu * G) + 3.0,
-    }
-    scenario = load_scenario(SPEC.scenario, overrides=overrides)
+    scenario = cell_scenario(SPEC, mu, v, gap)
     return run_scenario(scenario, profile="limit", plots=False, reference=False)
 
 

@@ -15,9 +15,13 @@ import argparse
 import json
 import sys
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
 from common.constants import G
 from mil.campaign.spec import EnvelopeSpec, load_campaign
+
+if TYPE_CHECKING:
+    from mil.scenario import Scenario
 
 LATE = 0.2  # s, how much later than the trigger the plant's best branch may still avoid
 
@@ -65,23 +69,30 @@ class TriggerCheck:
         return last < self.trigger + self.late
 
 
+def cell_scenario(spec: EnvelopeSpec, mu: float, speed: float, gap: float) -> Scenario:
+    """The envelope's stopped-car scenario of one cell, the car seen at `gap`, long enough to
+    stop from `speed` at mu*g and 3 s more."""
+    from mil.scenario import load_scenario
+
+    overrides = {
+        spec.speed_path: speed,
+        spec.friction_path: mu,
+        spec.gap_path: gap,
+        spec.x_path: gap + speed * spec.approach_time + spec.half_length,
+        spec.duration_path: spec.approach_time + gap / speed + speed / (mu * G) + 3.0,
+    }
+    return load_scenario(spec.scenario, overrides=overrides)
+
+
 def check_cell(
     spec: EnvelopeSpec, mu: float, speed: float, profile: str, view_gap: float
 ) -> TriggerCheck:
     """The trigger of `profile` against the plant's last instant, the car seen at `view_gap`."""
     from mil.fmu_notice import ensure_fmu
     from mil.runner import make_controller, start_plant
-    from mil.scenario import load_scenario
     from mil.whatif.session import whatif
 
-    overrides = {
-        spec.speed_path: speed,
-        spec.friction_path: mu,
-        spec.gap_path: view_gap,
-        spec.x_path: view_gap + speed * spec.approach_time + spec.half_length,
-        spec.duration_path: spec.approach_time + view_gap / speed + speed / (mu * G) + 3.0,
-    }
-    scenario = load_scenario(spec.scenario, overrides=overrides)
+    scenario = cell_scenario(spec, mu, speed, view_gap)
     plant, geometry = start_plant(scenario, ensure_fmu())
     try:
         w = whatif(scenario, plant, make_controller(profile), geometry, "trigger", ("none",))
