@@ -254,3 +254,18 @@ def make(planner=None, decision: DecisionConfig = CFG):
 def lead_at(gap: float, speed: float, **kw) -> Actor:
     """A car whose rear face is ``gap`` ahead of the ego's front bumper (at x = 0)."""
     return Actor(id=7, x=gap + 2.25, y=0.0, speed=speed, **kw)
+
+
+def stop_at_7(v: float) -> float:
+    """The fakes' stopping distance from v at 7 m/s^2 after a 0.5 s delay (m)."""
+    return 0.5 * v + v**2 / 14.0
+
+
+def second_car_revealed(planner) -> Run:
+    """2 s of the ego at 20 m/s on a car stopped 8 m inside its 7 m/s^2 stopping distance, with
+    a second stopped car in the left lane, 15 m beyond it, reported from 0.5 s on (revealed
+    during the evasion), driven by `planner`."""
+    obstacle = lead_at(stop_at_7(20.0) - 8.0, 0.0)
+    second = Actor(id=9, x=obstacle.x + 15.0, y=3.5, speed=0.0, visible_from=0.5)
+    controller, _, lateral, _ = make(planner)
+    return simulate(controller, [obstacle, second], 20.0, 2.0, lateral=lateral)

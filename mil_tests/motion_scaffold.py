@@ -13,6 +13,7 @@ from collections import deque
 from dataclasses import dataclass
 
 from controller.types import EgoState
+from controller.vehicle import VehicleConfig
 
 G = 9.81
 
@@ -41,6 +42,22 @@ class SingleTrack:
     ay: float = 0.0
     t: float = 0.0
     ax_cmd: float = 0.0  # imposed forward acceleration (speed profile), m/s^2
+
+    @classmethod
+    def like(cls, vehicle: VehicleConfig, **overrides: float) -> SingleTrack:
+        """The stand-in with `vehicle`'s mass, geometry, tyre stiffnesses and steering."""
+        fields = dict(
+            mass=vehicle.mass,
+            iz=vehicle.iz,
+            lf=vehicle.lf,
+            lr=vehicle.lr,
+            cf=vehicle.cf,
+            cr=vehicle.cr,
+            steering_lag=vehicle.steering_lag,
+            steering_rate_limit=vehicle.steering_rate_limit,
+            steering_ratio=vehicle.steering_ratio,
+        )
+        return cls(**(fields | overrides))
 
     def step(self, steering_wheel_angle: float, h: float) -> None:
         dt = 1e-3

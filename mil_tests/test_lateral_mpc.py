@@ -26,19 +26,7 @@ VEHICLE = VehicleConfig()
 
 
 def _car(vehicle: VehicleConfig = VEHICLE, **kw) -> SingleTrack:
-    fields = dict(
-        mass=vehicle.mass,
-        iz=vehicle.iz,
-        lf=vehicle.lf,
-        lr=vehicle.lr,
-        cf=vehicle.cf,
-        cr=vehicle.cr,
-        steering_lag=vehicle.steering_lag,
-        steering_rate_limit=vehicle.steering_rate_limit,
-        steering_ratio=vehicle.steering_ratio,
-    )
-    fields.update(kw)
-    return SingleTrack(**fields)
+    return SingleTrack.like(vehicle, **kw)
 
 
 def _run(mpc: LateralMpc, car: SingleTrack, plan: Plan, duration: float) -> dict[str, np.ndarray]:

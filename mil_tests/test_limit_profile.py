@@ -70,11 +70,7 @@ def _follow(mpc: LateralMpc, car: SingleTrack, plan, mu: float | None, duration:
 @pytest.mark.parametrize(("mu", "v", "ay"), [(0.3, 20.0, 6.0), (1.0, 25.0, 12.0)])
 def test_mpc_holds_the_front_slip_the_friction_allows_and_does_not_spin(mu, v, ay) -> None:
     veh = replace(LIMIT.vehicle, steering_rate_limit=0.6)
-    car = SingleTrack(
-        mass=veh.mass, iz=veh.iz, lf=veh.lf, lr=veh.lr, cf=veh.cf, cr=veh.cr, mu=mu,
-        steering_lag=veh.steering_lag, steering_rate_limit=veh.steering_rate_limit,
-        steering_ratio=veh.steering_ratio, vx=v,
-    )  # fmt: skip
+    car = SingleTrack.like(veh, mu=mu, vx=v)
     plan = lane_change_plan(v, 3.5, ay, 0.0).plan  # asks more than the road gives
     rows = _follow(LateralMpc(LIMIT.lateral, veh), car, plan, mu, 7.0)
     # the front axle's share of the weight at mu*g over the cornering stiffness: the linear
@@ -91,11 +87,7 @@ def test_mpc_holds_the_front_slip_the_friction_allows_and_does_not_spin(mu, v, a
 @pytest.mark.req("LIM-005")
 def test_without_the_friction_input_the_same_path_spins_the_car() -> None:
     veh = replace(LIMIT.vehicle, steering_rate_limit=0.6)
-    car = SingleTrack(
-        mass=veh.mass, iz=veh.iz, lf=veh.lf, lr=veh.lr, cf=veh.cf, cr=veh.cr, mu=0.3,
-        steering_lag=veh.steering_lag, steering_rate_limit=veh.steering_rate_limit,
-        steering_ratio=veh.steering_ratio, vx=20.0,
-    )  # fmt: skip
+    car = SingleTrack.like(veh, mu=0.3, vx=20.0)
     plan = lane_change_plan(20.0, 3.5, 6.0, 0.0).plan
     rows = _follow(LateralMpc(LIMIT.lateral, veh), car, plan, None, 7.0)
     assert np.degrees(np.max(np.abs(rows[:, 2]))) > 20.0

@@ -142,18 +142,7 @@ class _DocumentedApi:
 
 def _commands(mpc: LateralMpc, duration: float) -> tuple[list[float], list[str]]:
     lc = lane_change_plan(speed=25.0, width=3.5, ay_peak=3.0, x0=0.0)
-    car = SingleTrack(
-        mass=VEHICLE.mass,
-        iz=VEHICLE.iz,
-        lf=VEHICLE.lf,
-        lr=VEHICLE.lr,
-        cf=VEHICLE.cf,
-        cr=VEHICLE.cr,
-        steering_lag=VEHICLE.steering_lag,
-        steering_rate_limit=VEHICLE.steering_rate_limit,
-        steering_ratio=VEHICLE.steering_ratio,
-        ax_cmd=-3.0,  # through several speed bands
-    )
+    car = SingleTrack.like(VEHICLE, ax_cmd=-3.0)  # through several speed bands
     commands, statuses = [], []
     while car.t < duration - 1e-9:
         out = mpc.step(car.ego(), lc.plan)

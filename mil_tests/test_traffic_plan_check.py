@@ -11,8 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_controller_core import Actor, FakeReplanner, lead_at, make, simulate
-from test_traffic_transitions import stop_at_7
+from controller_fakes import FakeReplanner, second_car_revealed
 
 from controller.plan_check import plan_clearance
 from controller.types import Mode, MotionClass, ObjectClass, Plan, Target
@@ -58,10 +57,7 @@ def test_plan_clearance_is_the_box_separation_by_hand():
 def test_evasion_is_given_up_when_its_replanned_path_would_hit_a_revealed_car():
     # the planner fake always continues its plan (a replan never fails): only the clearance
     # check can end the evasion; a stopped car in the target lane is reported from 0.5 s on
-    obstacle = lead_at(stop_at_7(20.0) - 8.0, 0.0)
-    second = Actor(id=9, x=obstacle.x + 15.0, y=3.5, speed=0.0, visible_from=0.5)
-    controller, _, lateral, _ = make(FakeReplanner())
-    run = simulate(controller, [obstacle, second], 20.0, 2.0, lateral=lateral)
+    run = second_car_revealed(FakeReplanner())
     seq = run.sequence()
     assert seq[0] is Mode.STEER and seq[1] in (Mode.PRECRASH, Mode.FULL_BRAKE), seq
     k = run.first(seq[1])

@@ -10,14 +10,18 @@ after the equivalent dead time tau1 + tau2/2 = 0.5 s stops in ``0.5 v + v^2 / 14
 from __future__ import annotations
 
 import pytest
-from controller_fakes import Actor, FakePlanner, lead_at, make, simulate
+from controller_fakes import (
+    Actor,
+    FakePlanner,
+    lead_at,
+    make,
+    second_car_revealed,
+    simulate,
+    stop_at_7,
+)
 
 from controller.decision import DecisionConfig, DecisionStateMachine, assess_risk
 from controller.types import DriverInput, Mode, MotionClass, ObjectClass, PlanResult, Target
-
-
-def stop_at_7(v: float) -> float:
-    return 0.5 * v + v**2 / 14.0
 
 
 class FailsOnReplan(FakePlanner):
@@ -102,11 +106,7 @@ def test_failed_replan_takes_a_fresh_evasion_when_there_is_one():
 
 @pytest.mark.req("TRF-005")
 def test_object_in_the_target_lane_mid_manoeuvre_ends_the_evasion():
-    obstacle = lead_at(stop_at_7(20.0) - 8.0, 0.0)
-    # a stopped car in the left lane, reported from 0.5 s on (revealed during the evasion)
-    second = Actor(id=9, x=obstacle.x + 15.0, y=3.5, speed=0.0, visible_from=0.5)
-    controller, planner, lateral, _ = make(BlockedWhenTargetLaneTaken())
-    run = simulate(controller, [obstacle, second], 20.0, 2.0, lateral=lateral)
+    run = second_car_revealed(BlockedWhenTargetLaneTaken())
     seq = run.sequence()
     assert seq[0] is Mode.STEER and seq[1] in (Mode.PRECRASH, Mode.FULL_BRAKE), seq
     k = run.first(seq[1])
