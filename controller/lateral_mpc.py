@@ -15,6 +15,14 @@ Riccati matrix of the LQR (`scipy.linalg.solve_discrete_are`). Both are the call
 `c2d(method="zoh")` and `dlqr` make, done here directly so that the controller does not import
 python-control (over a second of every run's start); a test checks they agree bit for bit.
 
+Braking (issue 14): with `braking_model`, while the plan brakes (`Plan.ax`), the prediction is
+linear time-varying along the planned slowing: step k's model is at the speed of the step's
+middle on a constant deceleration (the larger of the measured one, which the load transfer
+follows, and the plan's mean over the horizon), its axle cornering
+stiffnesses scaled by the axle loads under the longitudinal load transfer m a h / L (h the
+centre of gravity's height the MPC assumes, `cg_height`), and e1'' carries the speed's own change
+(-a e2). These models are cached per (speed band, deceleration band) as the constant-speed ones.
+
 Speed scheduling: the models (and their terminal costs) are computed for a grid of speed bands,
 each on its first use (a module-level cache keeps them per configuration, so later controllers
 of the same configuration find them ready); one OSQP problem is set up once and, when the speed
@@ -26,6 +34,7 @@ of 25 would make every warm-started solve run 25 iterations where 5 to 15 reach 
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -71,6 +80,10 @@ class LateralMpcConfig:
     speed_min: float = 2.0  # below this the model of speed_min is used, m/s
     speed_max: float = 45.0  # m/s
     speed_band: float = 0.5  # width of a speed band of the schedule, m/s
+    braking_model: bool = False  # a braking plan: the LTV model along its slowing (issue 14)
+    cg_height: float = 0.0  # m, centre of gravity height of the load transfer (0: none)
+    decel_band: float = 0.5  # m/s^2, width of a deceleration band of the braking model
+    decel_max: float = 10.0  # m/s^2, the braking model's largest deceleration
     max_iter: int = 200  # OSQP iterations per solve
     check_termination: int = 5  # OSQP tests convergence every this many iterations
     eps_abs: float = 1e-5
@@ -107,6 +120,9 @@ _LIMITS = {
     "speed_min": (0.0, True, math.inf),
     "speed_max": (0.0, True, math.inf),
     "speed_band": (0.0, True, math.inf),
+    "cg_height": (0.0, False, math.inf),
+    "decel_band": (0.0, True, math.inf),
+    "decel_max": (0.0, False, math.inf),
     "max_iter": (1, False, math.inf),
     "check_termination": (1, False, math.inf),
     "eps_abs": (0.0, True, math.inf),
@@ -268,6 +284,101 @@ def _band_model(cfg: LateralMpcConfig, vehicle: VehicleConfig, speed: float) -> 
     )
 
 
+def braking_dynamics(
+    vehicle: VehicleConfig, speed: float, decel: float, cg_height: float
+) -> ErrorModel:
+    """`error_dynamics` at `speed` while decelerating at `decel` (m/s^2, >= 0): each axle's
+    cornering stiffness scaled by its load under the transfer m decel h / L (front
+    1 + decel h / (g lr), rear 1 - decel h / (g lf)), and e1'' = ... - decel e2 (the speed's
+    own change in e1' = vy + v e2)."""
+    transfer = decel * cg_height / G
+    if not transfer < vehicle.lf:
+        raise ValueError(
+            f"braking_dynamics: decel {decel} m/s^2 at cg_height {cg_height} m unloads the rear"
+        )
+    stiff = dataclasses.replace(
+        vehicle,
+        cf=vehicle.cf * (1.0 + transfer / vehicle.lr),
+        cr=vehicle.cr * (1.0 - transfer / vehicle.lf),
+    )
+    model = error_dynamics(stiff, speed)
+    model.A[1, 2] -= decel
+    return model
+
+
+def braking_prediction(
+    cfg: LateralMpcConfig, vehicle: VehicleConfig, speed: float, decel: float
+) -> tuple[list[ErrorModel], np.ndarray, np.ndarray, np.ndarray]:
+    """The LTV prediction over the horizon from `speed` at a constant `decel`: the step models
+    (each at its middle's speed, zero-order hold) and Phi (N, 5, 5), Gamma (N, 5, N),
+    Psi (N, 5, N) with X[k] = Phi[k] x0 + Gamma[k] u + Psi[k] d predicting x_{k+1}."""
+    n, dt = cfg.horizon, cfg.model_dt
+    models = [
+        braking_dynamics(
+            vehicle, max(speed - decel * (k + 0.5) * dt, cfg.speed_min), decel, cfg.cg_height
+        )
+        for k in range(n)
+    ]
+    phi = np.empty((n, NX, NX))
+    gamma = np.zeros((n, NX, n))
+    psi = np.zeros((n, NX, n))
+    power = np.eye(NX)
+    for k, model in enumerate(models):
+        ad, b_d = zoh(model, dt)
+        if k:
+            gamma[k] = ad @ gamma[k - 1]
+            psi[k] = ad @ psi[k - 1]
+        gamma[k][:, k] = b_d[:, 0]
+        psi[k][:, k] = b_d[:, 1]
+        power = ad @ power
+        phi[k] = power
+    return models, phi, gamma, psi
+
+
+@functools.lru_cache(maxsize=4096)
+def braking_band_model(
+    cfg: LateralMpcConfig, vehicle: VehicleConfig, index: int, decel_index: int
+) -> _BandModel:
+    """Speed band `index` decelerating at `decel_index` deceleration bands: the LTV model's
+    condensed QP, cached like `band_model`."""
+    if not 0 <= index < band_count(cfg):
+        raise ValueError(f"speed band {index} outside 0..{band_count(cfg) - 1}")
+    speed = cfg.speed_min + cfg.speed_band * index
+    decel = cfg.decel_band * decel_index
+    n = cfg.horizon
+    q = _state_weights(cfg)
+    models, phi, gamma, psi = braking_prediction(cfg, vehicle, speed, decel)
+    steady = [_steady_state(m) for m in models]
+    x_ss = np.array([x for x, _ in steady])
+    x_ss[:, 2] *= cfg.heading_slip_share
+    u_ss = np.array([u for _, u in steady])
+    r = np.array([[cfg.r_steer]])
+    first = zoh(models[0], cfg.model_dt)
+    gain, _ = dlqr(first[0], first[1][:, :1], q, r)
+    last = zoh(models[-1], cfg.model_dt)
+    _, terminal = dlqr(last[0], last[1][:, :1], q, r)
+    weights = np.broadcast_to(q, (n, NX, NX)).copy()
+    weights[-1] = terminal
+    gq = np.einsum("kij,kil->jkl", gamma, weights)
+    diff = np.eye(n) - np.eye(n, k=-1)
+    hessian = np.einsum("jkl,kli->ji", gq, gamma)
+    hessian = 2.0 * (hessian + cfg.r_steer * np.eye(n) + cfg.r_steer_step * diff.T @ diff)
+    # X_ref[k] = x_ss[k] d_{k+1} (step k's steady state), u_ref[k] = u_ss[k] d_k
+    gd = np.zeros((n, n + 1))
+    gd[:, :n] = 2.0 * np.einsum("jkl,kli->ji", gq, psi) - 2.0 * cfg.r_steer * np.diag(u_ss)
+    gd[:, 1:] -= 2.0 * np.einsum("jkl,kl->jk", gq, x_ss)
+    gx = 2.0 * np.einsum("jkl,kli->ji", gq, phi)
+    return _BandModel(
+        speed=speed,
+        hessian=0.5 * (hessian + hessian.T),
+        gx=gx,
+        gd=gd,
+        gain=np.asarray(gain)[0],
+        x_ss=x_ss[0].copy(),
+        u_ss=float(u_ss[0]),
+    )
+
+
 class LateralMpc:
     """Follows a Plan with the front road-wheel angle; outputs the steering-wheel angle command."""
 
@@ -279,6 +390,7 @@ class LateralMpc:
         self._rate_cycle = config.rate_margin * vehicle.steering_rate_limit * config.dt
         self._angle_max = config.angle_margin * vehicle.max_road_wheel_angle
         self._bands: list[_BandModel | None] = [None] * band_count(config)
+        self._braking_bands: dict[tuple[int, int], _BandModel] = {}
         self._triu = _upper_triangle_csc(self._n)
         self.reset()
 
@@ -300,8 +412,20 @@ class LateralMpc:
         i = round((min(max(speed, cfg.speed_min), cfg.speed_max) - cfg.speed_min) / cfg.speed_band)
         return min(int(i), len(self._bands) - 1)
 
-    def _band_model(self, index: int) -> _BandModel:
-        """The band's model, from the module cache on this controller's first use of it."""
+    def _decel_index(self, decel: float) -> int:
+        cfg = self.config
+        return int(round(min(max(decel, 0.0), cfg.decel_max) / cfg.decel_band))
+
+    def _band_model(self, key: tuple[int, int]) -> _BandModel:
+        """The band's model (speed band, deceleration band), from the module cache on this
+        controller's first use of it."""
+        index, decel_index = key
+        if decel_index:
+            model = self._braking_bands.get(key)
+            if model is None:
+                model = braking_band_model(self.config, self.vehicle, index, decel_index)
+                self._braking_bands[key] = model
+            return model
         model = self._bands[index]
         if model is None:
             model = self._bands[index] = band_model(self.config, self.vehicle, index)
@@ -310,7 +434,7 @@ class LateralMpc:
     # ---- the QP in u: box on the angle, bounds on the step between commands ----------------
     def _setup(self) -> None:
         n = self._n
-        self._band = self._band_index(SETUP_SPEED)
+        self._band = (self._band_index(SETUP_SPEED), 0)
         rows, cols, indptr = self._triu
         h = self._band_model(self._band).hessian
         hessian = sp.csc_matrix((h[rows, cols], rows, indptr), shape=(n, n))
@@ -339,10 +463,10 @@ class LateralMpc:
         # cost as much as the solve itself; the calls and so the results are the same.
         self._core = self._solver._solver
 
-    def _load_band(self, index: int) -> None:
+    def _load_band(self, key: tuple[int, int]) -> None:
         rows, cols, _ = self._triu
-        self._solver.update(Px=self._band_model(index).hessian[rows, cols])
-        self._band = index
+        self._solver.update(Px=self._band_model(key).hessian[rows, cols])
+        self._band = key
 
     # ---- one cycle --------------------------------------------------------------------------
     def step(self, ego: EgoState, plan: Plan, mu: float | None = None) -> LateralOutput:
@@ -360,10 +484,17 @@ class LateralMpc:
         e2 = _wrap(ego.yaw - point.heading)
         vx = ego.vx
         speed = min(max(vx, cfg.speed_min), cfg.speed_max)
-        index = self._band_index(vx)
-        if index != self._band:
-            self._load_band(index)
-        band = self._band_model(index)
+        braking = plan.ax is not None and bool(np.any(plan.ax))  # an evasion that brakes
+        if braking:
+            slowing = _planned_slowing(plan, ego.t + cfg.model_dt * np.arange(n + 1))
+        key = (self._band_index(vx), 0)
+        if braking and cfg.braking_model:
+            # the load transfer follows the deceleration reached, the plan's the one to come
+            decel = max(-ego.ax, speed * (1.0 - float(slowing[-1])) / (n * cfg.model_dt))
+            key = (key[0], self._decel_index(decel))
+        if key != self._band:
+            self._load_band(key)
+        band = self._band_model(key)
         low, high = -self._angle_max, self._angle_max
         if cfg.friction_slip_share > 0.0 and mu is not None:
             low, high = self._friction_box(ego, speed, mu)
@@ -379,8 +510,8 @@ class LateralMpc:
                 ego.road_wheel_angle,
             ]
         )
-        if plan.ax is not None and np.any(plan.ax):  # an evasion that brakes (issue 14)
-            v_pred = speed * _planned_slowing(plan, ego.t + cfg.model_dt * np.arange(n + 1))
+        if braking:  # issue 14
+            v_pred = speed * slowing
             steps = 0.5 * (v_pred[1:] + v_pred[:-1]) * cfg.model_dt
             s_pred = point.s + np.concatenate(([0.0], np.cumsum(steps)))
             d = v_pred * frame.curvature(s_pred)
