@@ -83,6 +83,9 @@ class PlannerConfig:
     min_speed: float = 3.0  # below this the planner does not steer, m/s
     brake_share: float = 0.0  # share of the friction left beside ay_share the evasion brakes
     # with: brake_share * mu g * sqrt(1 - ay_share^2), planned (issue 14)
+    brake_share_stationary: float = 0.0  # brake_share when every target is stationary (the
+    # larger applies): braking does not move a stopped car's place, and sheds the speed a car
+    # revealed behind it in the target lane would be hit with (issue 14)
     brake_min_speed: float = 10.0  # m/s, the evasion brakes down to this speed, no lower
     brake_delay: float = 0.5  # s, the planned braking acts this long after it is commanded
     # (the controller's tau1 + tau2 / 2); less when the ego already decelerates
@@ -119,6 +122,7 @@ class PlannerConfig:
             "edge_margin",
             "min_speed",
             "brake_share",
+            "brake_share_stationary",
             "brake_min_speed",
             "brake_delay",
             "replan_reset",
@@ -244,7 +248,7 @@ class EvasionPlannerQP:
 
     def plan(self, ego: EgoState, targets: tuple[Target, ...], road: RoadInfo) -> PlanResult:
         """Plan an evasion from scratch (cold start, seeded with a jerk-limited profile)."""
-        start = self._braking(self._start_from(ego), road)
+        start = self._braking(self._start_from(ego), road, targets)
         problem = self._check(start, road)
         if problem:
             return PlanResult(False, problem)
@@ -300,7 +304,7 @@ class EvasionPlannerQP:
             braking = previous.ax is not None and bool(np.any(previous.ax))
             began = float(previous.t[0]) if braking else -math.inf
         measured = replace(self._start_from(ego), since=ego.t - began)
-        measured = self._braking(measured, road)
+        measured = self._braking(measured, road, targets)
         problem = self._check(measured, road)
         if problem:
             return PlanResult(False, problem)
@@ -348,11 +352,15 @@ class EvasionPlannerQP:
             a_now=max(-(ego.ax * c - ego.ay * s), 0.0),
         )
 
-    def _braking(self, start: _Start, road: RoadInfo) -> _Start:
+    def _braking(self, start: _Start, road: RoadInfo, targets: tuple[Target, ...]) -> _Start:
         """The start with the evasion's braking: what the friction circle leaves beside the
-        lateral share, down to `brake_min_speed` (issue 14: braking continues while steering)."""
+        lateral share, down to `brake_min_speed` (issue 14: braking continues while steering);
+        `brake_share_stationary` of it when every target is stationary."""
         cfg = self.config
-        if cfg.brake_share <= 0.0 or not start.speed > cfg.brake_min_speed:
+        share = cfg.brake_share
+        if targets and all(t.motion is MotionClass.STATIONARY for t in targets):
+            share = max(share, cfg.brake_share_stationary)
+        if share <= 0.0 or not start.speed > cfg.brake_min_speed:
             return start
         mu_g = road.mu_estimate * G
         if not cfg.jerk_max * start.since < cfg.ay_share * mu_g:
@@ -364,7 +372,7 @@ class EvasionPlannerQP:
             since=start.since,
             a_share=cfg.ay_share * mu_g,
             jerk=cfg.jerk_max,
-            share=cfg.brake_share,
+            share=share,
             delay=cfg.brake_delay,
             floor=cfg.brake_min_speed,
             a_now=start.a_now,
