@@ -247,8 +247,16 @@ class EvasionPlannerQP:
         self.candidates = ()
 
     def plan(self, ego: EgoState, targets: tuple[Target, ...], road: RoadInfo) -> PlanResult:
-        """Plan an evasion from scratch (cold start, seeded with a jerk-limited profile)."""
-        start = self._braking(self._start_from(ego), road, targets)
+        """Plan an evasion from scratch (cold start, seeded with a jerk-limited profile); when
+        the braking's wider hazard windows leave no evasion, one at the speed held."""
+        held = self._start_from(ego)
+        start = self._braking(held, road, targets)
+        result = self._plan_from(start, targets, road)
+        if not result.feasible and start.profile is not None:
+            result = self._plan_from(held, targets, road)
+        return result
+
+    def _plan_from(self, start: _Start, targets: tuple[Target, ...], road: RoadInfo) -> PlanResult:
         problem = self._check(start, road)
         if problem:
             return PlanResult(False, problem)
@@ -303,8 +311,21 @@ class EvasionPlannerQP:
         else:  # a plan this planner did not keep: braking only if it was braking
             braking = previous.ax is not None and bool(np.any(previous.ax))
             began = float(previous.t[0]) if braking else -math.inf
-        measured = replace(self._start_from(ego), since=ego.t - began)
-        measured = self._braking(measured, road, targets)
+        held = replace(self._start_from(ego), since=ego.t - began)
+        measured = self._braking(held, road, targets)
+        result = self._replan_from(measured, targets, road, previous, mem)
+        if not result.feasible and measured.profile is not None:  # as `plan`
+            result = self._replan_from(held, targets, road, previous, mem)
+        return result
+
+    def _replan_from(
+        self,
+        measured: _Start,
+        targets: tuple[Target, ...],
+        road: RoadInfo,
+        previous: Plan,
+        mem: _Memory | None,
+    ) -> PlanResult:
         problem = self._check(measured, road)
         if problem:
             return PlanResult(False, problem)
