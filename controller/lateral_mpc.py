@@ -308,10 +308,11 @@ def braking_dynamics(
 
 def braking_prediction(
     cfg: LateralMpcConfig, vehicle: VehicleConfig, speed: float, decel: float
-) -> tuple[list[ErrorModel], np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[list[ErrorModel], np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The LTV prediction over the horizon from `speed` at a constant `decel`: the step models
     (each at its middle's speed, zero-order hold) and Phi (N, 5, 5), Gamma (N, 5, N),
-    Psi (N, 5, N) with X[k] = Phi[k] x0 + Gamma[k] u + Psi[k] d predicting x_{k+1}."""
+    Psi (N, 5, N) with X[k] = Phi[k] x0 + Gamma[k] u + Psi[k] d predicting x_{k+1}, and each
+    step's [Ad | Bd] (N, 5, 7)."""
     n, dt = cfg.horizon, cfg.model_dt
     models = [
         braking_dynamics(
@@ -319,12 +320,17 @@ def braking_prediction(
         )
         for k in range(n)
     ]
+    # the zero-order hold of every step as `zoh` does it, in one call of expm on the stack
+    em = np.zeros((n, NX + 2, NX + 2))
+    em[:, :NX, :NX] = [m.A for m in models]
+    em[:, :NX, NX:] = [m.B for m in models]
+    ms = linalg.expm(dt * em)[:, :NX, :]
     phi = np.empty((n, NX, NX))
     gamma = np.zeros((n, NX, n))
     psi = np.zeros((n, NX, n))
     power = np.eye(NX)
-    for k, model in enumerate(models):
-        ad, b_d = zoh(model, dt)
+    for k in range(n):
+        ad, b_d = ms[k, :, :NX], ms[k, :, NX:]
         if k:
             gamma[k] = ad @ gamma[k - 1]
             psi[k] = ad @ psi[k - 1]
@@ -332,7 +338,7 @@ def braking_prediction(
         psi[k][:, k] = b_d[:, 1]
         power = ad @ power
         phi[k] = power
-    return models, phi, gamma, psi
+    return models, phi, gamma, psi, ms
 
 
 @functools.lru_cache(maxsize=4096)
@@ -347,16 +353,14 @@ def braking_band_model(
     decel = cfg.decel_band * decel_index
     n = cfg.horizon
     q = _state_weights(cfg)
-    models, phi, gamma, psi = braking_prediction(cfg, vehicle, speed, decel)
+    models, phi, gamma, psi, held = braking_prediction(cfg, vehicle, speed, decel)
     steady = [_steady_state(m) for m in models]
     x_ss = np.array([x for x, _ in steady])
     x_ss[:, 2] *= cfg.heading_slip_share
     u_ss = np.array([u for _, u in steady])
     r = np.array([[cfg.r_steer]])
-    first = zoh(models[0], cfg.model_dt)
-    gain, _ = dlqr(first[0], first[1][:, :1], q, r)
-    last = zoh(models[-1], cfg.model_dt)
-    _, terminal = dlqr(last[0], last[1][:, :1], q, r)
+    gain, _ = dlqr(held[0, :, :NX], held[0, :, NX : NX + 1], q, r)
+    _, terminal = dlqr(held[-1, :, :NX], held[-1, :, NX : NX + 1], q, r)
     weights = np.broadcast_to(q, (n, NX, NX)).copy()
     weights[-1] = terminal
     gq = np.einsum("kij,kil->jkl", gamma, weights)
@@ -403,6 +407,7 @@ class LateralMpc:
         self._u_prev: float | None = None  # the first step starts from the measured angle
         self._frame: PathFrame | None = None
         self._plan: Plan | None = None
+        self._plan_speed = np.zeros(0)
         self._warm: np.ndarray | None = None
         self.failures = 0
         self.last_status = ""
@@ -477,6 +482,7 @@ class LateralMpc:
         cfg, n = self.config, self._n
         if plan is not self._plan:
             self._frame = PathFrame(plan)
+            self._plan_speed = np.gradient(plan.x, plan.t)  # along the road, once per plan
             self._plan = plan
         frame = self._frame
         assert frame is not None
@@ -486,7 +492,9 @@ class LateralMpc:
         speed = min(max(vx, cfg.speed_min), cfg.speed_max)
         braking = plan.ax is not None and bool(np.any(plan.ax))  # an evasion that brakes
         if braking:
-            slowing = _planned_slowing(plan, ego.t + cfg.model_dt * np.arange(n + 1))
+            slowing = _planned_slowing(
+                plan, self._plan_speed, ego.t + cfg.model_dt * np.arange(n + 1)
+            )
         key = (self._band_index(vx), 0)
         if braking and cfg.braking_model:
             # the load transfer follows the deceleration reached, the plan's the one to come
@@ -576,9 +584,9 @@ def _upper_triangle_csc(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return rows, cols, indptr
 
 
-def _planned_slowing(plan: Plan, t: np.ndarray) -> np.ndarray:
-    """The plan's speed along the road at times `t` over its speed at `t[0]` (its x(t) slope)."""
-    v = np.gradient(plan.x, plan.t)
+def _planned_slowing(plan: Plan, v: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The plan's speed along the road `v` (its x(t) slope) at times `t` over its speed at
+    `t[0]`."""
     v_t = np.interp(t, plan.t, v)
     return v_t / max(float(v_t[0]), 1e-6)
 

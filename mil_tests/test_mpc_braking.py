@@ -80,7 +80,7 @@ def _predicted(phi: np.ndarray, gamma: np.ndarray, psi: np.ndarray, x0, u, d) ->
 def test_braking_prediction_follows_the_integrated_single_track_model():
     x0, u, d = _inputs()
     truth = _integrated(x0, u, d, DECEL, CG_HEIGHT)
-    _, phi, gamma, psi = braking_prediction(CFG, VEHICLE, V0, DECEL)
+    _, phi, gamma, psi, _ = braking_prediction(CFG, VEHICLE, V0, DECEL)
     error = np.abs(_predicted(phi, gamma, psi, x0, u, d) - truth)
     scale = np.abs(truth).max(axis=0)
     # each step's model is at its middle's speed: the speed's change within a 0.02 s step
@@ -95,9 +95,9 @@ def test_constant_speed_model_mispredicts_a_braking_car():
     band model at the start speed misses the integrated lateral error 100x more."""
     x0, u, d = _inputs()
     truth = _integrated(x0, u, d, DECEL, CG_HEIGHT)
-    _, phi, gamma, psi = braking_prediction(CFG, VEHICLE, V0, DECEL)
+    _, phi, gamma, psi, _ = braking_prediction(CFG, VEHICLE, V0, DECEL)
     braking_err = np.abs(_predicted(phi, gamma, psi, x0, u, d) - truth)[:, 0].max()
-    _, phi0, gamma0, psi0 = braking_prediction(CFG, VEHICLE, V0, 0.0)  # = the band model
+    _, phi0, gamma0, psi0, _ = braking_prediction(CFG, VEHICLE, V0, 0.0)  # = the band model
     constant_err = np.abs(_predicted(phi0, gamma0, psi0, x0, u, d) - truth)[:, 0].max()
     assert constant_err > 100.0 * braking_err
 
