@@ -6,13 +6,21 @@ count only the dead time and build-up still ahead; restarting them every cycle m
 braking that avoids look as if it collided a moment later. The controller records the demand it
 commands each cycle; `elapsed` is the time since the demand has been at least a level without a
 break.
+
+`in_flight` is what the demands already commanded will still do: by the profile's brake model
+(each demand acts after the dead time and builds up over the build-up time, so the level is the
+mean of the demand over the build-up window one dead time back), the level they give at future
+instants if no demand followed. Escalating a demand adds to that level; it does not restart it.
 """
 
 from __future__ import annotations
 
 from collections import deque
 
+import numpy as np
+
 _TOLERANCE = 1e-6  # m/s^2, a demand this much below a level still counts as at it
+_MIN_WINDOW = 1e-3  # s, the shortest build-up window of `in_flight`
 
 
 class BrakeDemandLog:
@@ -45,3 +53,18 @@ class BrakeDemandLog:
         if since is None:
             return 0.0
         return min(t - since, self._window)
+
+    def in_flight(self, t: float, ahead: np.ndarray, tau1: float, tau2: float) -> np.ndarray:
+        """The brake level (m/s^2) the demands commanded before `t` give at `t + ahead` (s) by the
+        dead time `tau1` and the linear build-up over `tau2`, each demand held until the next
+        one and none after `t`: the mean demand over [t + ahead - tau1 - tau2, t + ahead - tau1]
+        (a window of at least 1 ms, so that no build-up is a step)."""
+        level = np.zeros(np.shape(ahead))
+        width = max(tau2, _MIN_WINDOW)
+        hi = t + np.asarray(ahead, dtype=float) - tau1
+        lo = hi - width
+        ends = [t_k for t_k, _ in self._log][1:] + [t]
+        for (t_k, demand), end in zip(self._log, ends, strict=True):
+            if demand > 0.0 and end > t_k:
+                level += demand * np.clip(np.minimum(hi, end) - np.maximum(lo, t_k), 0.0, None)
+        return level / width

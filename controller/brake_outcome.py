@@ -7,7 +7,10 @@ physical prediction instead: the ego keeps its present deceleration through the 
 time, the new one builds up linearly over the build-up time and holds to standstill (a demand
 commanded some time ago has only the rest of its dead time ahead, and once the brake acts, the
 rest of its ramp at the build-up rate from the deceleration reached, not all of it again every
-cycle); the target
+cycle); the braking
+already commanded counts too (`pending`: the level the demands in flight give by the profile's
+brake model, `controller.brake_demand`), so escalating a demand keeps what the lower one has
+built up and is about to build up, rather than starting again from the present deceleration; the target
 keeps its speed and its acceleration along the road, taken one sigma harder than estimated (a
 young track's unknown deceleration is not bet on), and a braking target stops. An oncoming
 target is not avoided by braking.
@@ -16,6 +19,7 @@ target is not avoided by braking.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -35,13 +39,17 @@ def braking_min_gap(
     decel: float,
     timing: BrakeTiming,
     lateral: tuple[float, float] | None = None,
+    pending: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> float:
     """Smallest gap (m, near face to front bumper) to `target` while braking at `decel` (> 0)
     from now, the ego's present deceleration `a_ego` (>= 0) acting through the dead time (what
     is left of it and of the build-up once `timing.elapsed` has passed since the demand);
     -inf for an oncoming target. With `lateral` = (ego y, half width of the ego's band), only
     the moments the target (at its lateral speed) overlaps that band count: a car cutting in
-    matters from when it is in the lane; inf when it never is."""
+    matters from when it is in the lane; inf when it never is. `pending(t)` is the brake level
+    the demands already commanded give at t s from now (`BrakeDemandLog.in_flight`): the
+    deceleration is at least that plus the new demand's own build-up after a whole dead time,
+    up to `decel`."""
     if target.motion is MotionClass.ONCOMING:
         return -math.inf
     v0 = max(v_ego, 0.0)
@@ -57,6 +65,9 @@ def braking_min_gap(
     t = np.arange(0.0, t_end + _STEP, _STEP)
     ramp = np.clip((t - dead) / max(build_up, 1e-9), 0.0, 1.0)
     decel_t = a0 + (decel - a0) * ramp
+    if pending is not None:
+        own = decel * np.clip((t - timing.tau1) / max(timing.tau2, 1e-9), 0.0, 1.0)
+        decel_t = np.maximum(decel_t, np.minimum(pending(t) + own, decel))
     v = np.maximum(v0 - np.concatenate(([0.0], np.cumsum(decel_t[:-1] * _STEP))), 0.0)
     x_ego = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * _STEP)))
     if a_obj < 0.0 and v_obj > 0.0:

@@ -8,15 +8,18 @@ and runs with any implementation. What each mode commands:
   is within `lane_return_ay` after a manoeuvre, `controller.lane_return`) and hold the speed;
 - brake: ``-a_min``; full brake: ``-a_max`` while that avoids, else the full demand
   (`full_demand`, the brake system's full range, which the ABS turns into the road's limit);
+  a stage capped at the friction limit (eq. 4: ``mu g`` at or below it) is the full demand;
   pre-crash: the full demand; all keep the lane;
 - steer: follow the planner's path, replanned every `replan_period` (the planner's `replan`
   when it has one, which continues the chosen evasion, else `plan`) with the current targets,
   and ``-steer_decel`` capped by the longitudinal share of the friction circle that the plan's
   lateral acceleration leaves at this moment; against a car cutting in (a vehicle moving with
   the ego and closing across the road when the evasion starts) the whole of that share, since
-  braking opens the gap as the evasion does (issue 14); every replan's predicted clearance to
+  braking opens the gap as the evasion does (issue 14), and out of braking too (the braking built
+  up is kept for the evasion, and is there when a failed evasion falls back on it); every replan's predicted clearance to
   every track is checked (`controller.plan_check`), and to an oncoming car every cycle (it
-  closes at both speeds), and an evasion that falls short is given up;
+  closes at both speeds), and an evasion that falls short is given up; against an oncoming car
+  (which braking cannot avoid) a failed replan keeps the held path while that check holds;
 - standstill hold: ``-hold_decel``, the steering wheel held where it is;
 - driver: no automatic command (steering wheel where the driver has it, no brake, no torque);
   the motion controllers are reset when the system takes over again.
@@ -78,10 +81,22 @@ def _cuts_in(risk: RiskAssessment, y_ego: float, cfg: DecisionConfig) -> bool:
     return vehicle and tg.vx > cfg.stationary_speed and closing
 
 
-def _evasion_decel(risk: RiskAssessment, y_ego: float, cfg: DecisionConfig) -> float:
+def _evasion_decel(
+    risk: RiskAssessment, y_ego: float, cfg: DecisionConfig, previous: Mode
+) -> float:
     """How hard the evasion brakes, within the friction circle's rest: all of it against a cut-in
-    (braking opens the gap as the evasion does), else `steer_decel`."""
-    return math.inf if _cuts_in(risk, y_ego, cfg) else cfg.steer_decel
+    (braking opens the gap as the evasion does) and out of braking (releasing the brake would
+    throw away the braking built up and in flight, which a failed evasion falls back on), else
+    `steer_decel`."""
+    braking = previous in (Mode.BRAKE, Mode.FULL_BRAKE, Mode.PRECRASH)
+    return math.inf if braking or _cuts_in(risk, y_ego, cfg) else cfg.steer_decel
+
+
+def _at_limit(decel: float, mu_g: float, full: float) -> float:
+    """A staged deceleration capped at the friction limit (eq. 4) is braking at the limit: the full
+    demand, which the ABS holds at what the road gives; a friction estimate too high would
+    otherwise build up at the rate of its lower demand, and stop short of what the road gives."""
+    return full if decel >= mu_g - 1e-9 else decel
 
 
 def _check_finite(where: str, **values: float) -> None:
@@ -155,6 +170,9 @@ class Controller:
             max(-ego.ax, 0.0),
             (ego.y, band),
             lambda decel: self._demands.elapsed(ego.t, decel),
+            lambda ahead: self._demands.in_flight(
+                ego.t, ahead, self._cfg.tau1, self._cfg.tau2
+            ),
         )
         if self._lane is None:
             self._lane = road.lane_index(ego.y)
@@ -170,7 +188,9 @@ class Controller:
                 feasible = self._replan(ego, selection, road)
                 extra["replan_feasible"] = float(feasible)
                 replan_failed = not feasible
-                if replan_failed and self._cfg.last_point_lookahead > 0.0:
+                if replan_failed and (
+                    self._cfg.last_point_lookahead > 0.0 or risk.limit_gap == -math.inf
+                ):
                     replan_failed = self._hold_fails(selection, ego.t, extra)
                 if feasible and self._evasion is not None:  # the replanned path, checked
                     short = self._short_clearance(self._evasion, selection.targets, ego.t, extra)
@@ -199,7 +219,7 @@ class Controller:
         if mode is Mode.STEER and decision.plan_result is not None:
             if previous is not Mode.STEER:
                 self._origin = self._lane
-                self._evasion_decel = _evasion_decel(risk, ego.y, self._cfg)
+                self._evasion_decel = _evasion_decel(risk, ego.y, self._cfg, previous)
                 self._threat_id = risk.worst.target.track_id if risk.worst else None
             self._start_evasion(decision.plan_result, ego.t)
         if mode is not previous:
@@ -296,7 +316,8 @@ class Controller:
 
     def _hold_fails(self, selection: TargetSelection, t: float, extra: dict[str, float]) -> bool:
         """Under the last-point test an evasion is planned at the limit, where a replan may
-        fail by a hair: the held path goes on while its predicted clearance holds."""
+        fail by a hair, and against an oncoming car braking cannot avoid at all (pre-crash
+        braking only mitigates): the held path goes on while its predicted clearance holds."""
         if self._evasion is None:
             return True
         return bool(self._short_clearance(self._evasion, selection.targets, t, extra))
@@ -406,6 +427,7 @@ class Controller:
             full = cfg.full_demand
             a_max = risk.a_max if risk.braking_avoids(0.0) else full
             decel = {Mode.BRAKE: risk.a_min, Mode.FULL_BRAKE: a_max, Mode.PRECRASH: full}
+            decel = {m: _at_limit(a, mu_g, full) for m, a in decel.items()}
             a_target = -decel.get(mode, 0.0)
             if -a_target > ax_limit:  # the full demand: the ABS holds the road's limit
                 ax_limit = -a_target
@@ -443,6 +465,7 @@ class Controller:
             a_max=risk.a_max,
             brake_gap=risk.brake_gap,
             limit_gap=risk.limit_gap,
+            soft_gap=risk.soft_gap,
             ax_limit=ax_limit,
             level=float(risk.level),
             release_level=float(risk.release_level),

@@ -19,7 +19,9 @@ Every mode re-assesses every cycle (issue 14): braking at ``a_min`` that would n
 limit asks for an evasion, else pre-crash; a steering manoeuvre given up (its replan failed, or
 its replanned path's predicted clearance to an object fell short, checked by the controller)
 brakes when braking at ``a_max`` or at the friction limit avoids, else takes a fresh evasion
-(either side) or pre-crash braking; a manoeuvre whose
+(either side) or pre-crash braking; an evasion that would have to outrun a crossing road
+user (steer the way it walks) is not taken while braking at the friction limit avoids (full
+braking instead); a manoeuvre whose
 threat is gone (no threat on the ego's path nor on its original lane for `threat_gone_time`)
 ends.
 Braking and steering start at once. De-escalation needs the risk to stay below the mode's level
@@ -38,6 +40,8 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields, replace
 from enum import IntEnum
+
+import numpy as np
 
 from controller.brake_outcome import braking_min_gap
 from controller.safety_distance import (
@@ -183,6 +187,7 @@ class RiskAssessment:
     a_max: float
     brake_gap: float = math.inf  # m, smallest gap left over all threats braking at a_max now
     limit_gap: float = math.inf  # m, the same braking at the friction limit mu g
+    soft_gap: float = math.inf  # m, the same braking at the friction-limited a_min
 
     def braking_avoids(self, margin: float) -> bool:
         """Braking at a_max from now leaves at least `margin` to every threat."""
@@ -254,28 +259,30 @@ def assess_risk(
     a_ego: float = 0.0,
     lateral: tuple[float, float] | None = None,
     elapsed: Callable[[float], float] | None = None,
+    pending: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> RiskAssessment:
     """The worst threat (highest level, then smallest gap) with friction-limited decelerations
     and what braking from now would leave (`lateral`: the ego's y and band half width, see
     `controller.brake_outcome.braking_min_gap`; `elapsed(decel)`: how long ago a demand of
-    `decel` was commanded, `controller.brake_demand`, none when not given)."""
+    `decel` was commanded, `controller.brake_demand`, none when not given; `pending(t)`: the
+    brake level the demands already commanded give t s from now, none when not given)."""
     a_min, a_max = decel_limits(mu, cfg.a_min, cfg.a_max)
     risks = [target_risk(t, v_ego, a_min, a_max, cfg, a_ego) for t in threats]
     worst = min(risks, key=lambda r: (-r.level, r.target.gap), default=None)
     release = max((r.release_level for r in risks), default=RiskLevel.NONE)
     v, a0 = max(v_ego, 0.0), max(a_ego, 0.0)
     gaps = []
-    for decel in (a_max, mu * G):
+    for decel in (a_max, mu * G, a_min):
         timing = cfg.timing
         if elapsed is not None:
             timing = replace(timing, elapsed=elapsed(decel))
         gaps.append(
             min(
-                (braking_min_gap(t, v, a0, decel, timing, lateral) for t in threats),
+                (braking_min_gap(t, v, a0, decel, timing, lateral, pending) for t in threats),
                 default=math.inf,
             )
         )
-    brake_gap, limit_gap = gaps
+    brake_gap, limit_gap, soft_gap = gaps
     return RiskAssessment(
         worst=worst,
         release_level=release,
@@ -283,7 +290,17 @@ def assess_risk(
         a_max=a_max,
         brake_gap=brake_gap,
         limit_gap=limit_gap,
+        soft_gap=soft_gap,
     )
+
+
+def _outruns_crossing(risk: RiskAssessment, result: PlanResult) -> bool:
+    """Whether the evasion steers the way the crossing threat walks: it must pass ahead of it,
+    and fails as soon as the road user walks on faster than its young estimate (issue 14)."""
+    worst, plan = risk.worst, result.plan
+    if worst is None or plan is None or worst.target.motion is not MotionClass.CROSSING:
+        return False
+    return plan.side * worst.target.vy > 0.0
 
 
 def driver_override(driver: DriverInput, cfg: DecisionConfig) -> str | None:
@@ -395,8 +412,13 @@ class DecisionStateMachine:
     def _evade(
         self, t: float, risk: RiskAssessment, request_plan: Callable[[], PlanResult], why: str
     ) -> ModeDecision:
-        """Steer along a fresh evasive path (either side), else pre-crash braking."""
+        """Steer along a fresh evasive path (either side), else pre-crash braking; full braking
+        instead of a path that must outrun a crossing road user while braking at the friction
+        limit avoids."""
         result = request_plan()
+        if result.feasible and _outruns_crossing(risk, result) and risk.limit_gap >= 0.0:
+            why = f"{why}: braking at the friction limit avoids, the evasion would outrun a crossing"
+            return self._enter(t, Mode.FULL_BRAKE, why, result)
         if result.feasible:
             return self._enter(t, Mode.STEER, f"{why}: evasive path", result)
         return self._enter(t, Mode.PRECRASH, f"{why}: no evasive path ({result.reason})", result)
@@ -417,7 +439,7 @@ class DecisionStateMachine:
             if risk.level is RiskLevel.CRITICAL:
                 why = f"{risk.worst.reason}: L <= L_s while braking"
                 return self._enter(t, Mode.FULL_BRAKE, why)
-            if not risk.braking_avoids(0.0):
+            if risk.soft_gap < self._cfg.brake_margin:
                 return self._enter(t, Mode.FULL_BRAKE, "braking at a_min would not avoid")
         elif self._mode is Mode.FULL_BRAKE and risk.limit_gap < 0.0:
             return self._evade(t, risk, request_plan, "braking at the friction limit collides")
