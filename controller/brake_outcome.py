@@ -10,10 +10,10 @@ rest of its ramp at the build-up rate from the deceleration reached, not all of 
 cycle); the braking
 already commanded counts too (`pending`: the level the demands in flight give by the profile's
 brake model, `controller.brake_demand`), so escalating a demand keeps what the lower one has
-built up and is about to build up, rather than starting again from the present deceleration; the target
-keeps its speed and its acceleration along the road, taken one sigma harder than estimated (a
-young track's unknown deceleration is not bet on), and a braking target stops. An oncoming
-target is not avoided by braking.
+built up and is about to build up, rather than starting again from the present deceleration;
+the target keeps its speed and its acceleration along the road, taken one sigma harder than
+estimated (a young track's unknown deceleration is not bet on), and a braking target stops.
+An oncoming target is not avoided by braking.
 """
 
 from __future__ import annotations

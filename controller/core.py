@@ -16,10 +16,11 @@ and runs with any implementation. What each mode commands:
   lateral acceleration leaves at this moment; against a car cutting in (a vehicle moving with
   the ego and closing across the road when the evasion starts) the whole of that share, since
   braking opens the gap as the evasion does (issue 14), and out of braking too (the braking built
-  up is kept for the evasion, and is there when a failed evasion falls back on it); every replan's predicted clearance to
-  every track is checked (`controller.plan_check`), and to an oncoming car every cycle (it
-  closes at both speeds), and an evasion that falls short is given up; against an oncoming car
-  (which braking cannot avoid) a failed replan keeps the held path while that check holds;
+  up is kept for the evasion, and is there when a failed evasion falls back on it); every
+  replan's predicted clearance to every track is checked (`controller.plan_check`), and to an
+  oncoming car every cycle (it closes at both speeds), and an evasion that falls short is given
+  up; against an oncoming car (which braking cannot avoid) a failed replan keeps the held path
+  while that check holds;
 - standstill hold: ``-hold_decel``, the steering wheel held where it is;
 - driver: no automatic command (steering wheel where the driver has it, no brake, no torque);
   the motion controllers are reset when the system takes over again.
@@ -170,9 +171,7 @@ class Controller:
             max(-ego.ax, 0.0),
             (ego.y, band),
             lambda decel: self._demands.elapsed(ego.t, decel),
-            lambda ahead: self._demands.in_flight(
-                ego.t, ahead, self._cfg.tau1, self._cfg.tau2
-            ),
+            lambda ahead: self._demands.in_flight(ego.t, ahead, self._cfg.tau1, self._cfg.tau2),
         )
         if self._lane is None:
             self._lane = road.lane_index(ego.y)

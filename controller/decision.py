@@ -417,7 +417,7 @@ class DecisionStateMachine:
         limit avoids."""
         result = request_plan()
         if result.feasible and _outruns_crossing(risk, result) and risk.limit_gap >= 0.0:
-            why = f"{why}: braking at the friction limit avoids, the evasion would outrun a crossing"
+            why = f"{why}: braking at mu g avoids, the evasion would outrun a crossing"
             return self._enter(t, Mode.FULL_BRAKE, why, result)
         if result.feasible:
             return self._enter(t, Mode.STEER, f"{why}: evasive path", result)
