@@ -464,7 +464,6 @@ class Controller:
             a_max=risk.a_max,
             brake_gap=risk.brake_gap,
             limit_gap=risk.limit_gap,
-            soft_gap=risk.soft_gap,
             ax_limit=ax_limit,
             level=float(risk.level),
             release_level=float(risk.release_level),

@@ -187,7 +187,6 @@ class RiskAssessment:
     a_max: float
     brake_gap: float = math.inf  # m, smallest gap left over all threats braking at a_max now
     limit_gap: float = math.inf  # m, the same braking at the friction limit mu g
-    soft_gap: float = math.inf  # m, the same braking at the friction-limited a_min
 
     def braking_avoids(self, margin: float) -> bool:
         """Braking at a_max from now leaves at least `margin` to every threat."""
@@ -272,7 +271,7 @@ def assess_risk(
     release = max((r.release_level for r in risks), default=RiskLevel.NONE)
     v, a0 = max(v_ego, 0.0), max(a_ego, 0.0)
     gaps = []
-    for decel in (a_max, mu * G, a_min):
+    for decel in (a_max, mu * G):
         timing = cfg.timing
         if elapsed is not None:
             timing = replace(timing, elapsed=elapsed(decel))
@@ -282,7 +281,7 @@ def assess_risk(
                 default=math.inf,
             )
         )
-    brake_gap, limit_gap, soft_gap = gaps
+    brake_gap, limit_gap = gaps
     return RiskAssessment(
         worst=worst,
         release_level=release,
@@ -290,7 +289,6 @@ def assess_risk(
         a_max=a_max,
         brake_gap=brake_gap,
         limit_gap=limit_gap,
-        soft_gap=soft_gap,
     )
 
 
@@ -439,7 +437,7 @@ class DecisionStateMachine:
             if risk.level is RiskLevel.CRITICAL:
                 why = f"{risk.worst.reason}: L <= L_s while braking"
                 return self._enter(t, Mode.FULL_BRAKE, why)
-            if risk.soft_gap < self._cfg.brake_margin:
+            if not risk.braking_avoids(0.0):
                 return self._enter(t, Mode.FULL_BRAKE, "braking at a_min would not avoid")
         elif self._mode is Mode.FULL_BRAKE and risk.limit_gap < 0.0:
             return self._evade(t, risk, request_plan, "braking at the friction limit collides")
