@@ -9,7 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from controller_fakes import lead_at, make, simulate
 
+from common.constants import G
 from controller.brake_demand import BrakeDemandLog
 from controller.brake_outcome import braking_min_gap
 from controller.safety_distance import BrakeTiming
@@ -95,3 +97,24 @@ def test_the_held_evasion_passes_an_oncoming_car_that_stopped_drifting(fmu_path,
     assert k["ref_brake"]["collision"]  # braking cannot avoid an oncoming car
     assert not worse_than_braking(k), k
     assert k["collision"] is False and k["maneuver"] == "steer"
+
+
+@pytest.mark.req("TRF-044")
+def test_an_evasion_out_of_full_braking_keeps_braking_within_the_friction_circle():
+    # ego 20 m/s, lead 15 m/s 18 m ahead: braking at 7 avoids (closing 5 m/s: 0.5 s x 5 +
+    # 25 / 14 = 4.3 m < 18 m); at 0.3 s, about 16.5 m ahead, the lead brakes at 10 m/s^2 and
+    # stops 11.25 m on, 27.8 m away; the ego needs 0.5 s x 20 + 400 / 19.6 = 30.4 m even at the
+    # friction limit: only an evasion is left
+    lead = lead_at(18.0, 15.0, decel=10.0, t_brake=0.3)
+    controller, _, lateral, _ = make()
+    run = simulate(controller, [lead], 20.0, 1.5, lateral=lateral)
+    seq = run.sequence()
+    assert seq[:2] == [Mode.FULL_BRAKE, Mode.STEER], seq
+    k = run.first(Mode.STEER)
+    plan = lateral.plans[k]
+    for i in range(k, len(run.t)):
+        if run.diagnostics[i].mode is not Mode.STEER:
+            break
+        # the friction circle's rest beside the plan's lateral acceleration now, mu 1 (by hand)
+        ay = float(np.interp(run.t[i], plan.t, np.abs(plan.ay)))
+        assert run.commands[i].brake_decel == pytest.approx(np.sqrt(G**2 - ay**2), rel=1e-9)
