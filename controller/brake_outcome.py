@@ -35,13 +35,15 @@ def braking_min_gap(
     decel: float,
     timing: BrakeTiming,
     lateral: tuple[float, float] | None = None,
+    resistance: tuple[float, float] | None = None,
 ) -> float:
     """Smallest gap (m, near face to front bumper) to `target` while braking at `decel` (> 0)
     from now, the ego's present deceleration `a_ego` (>= 0) acting through the dead time (what
     is left of it and of the build-up once `timing.elapsed` has passed since the demand);
     -inf for an oncoming target. With `lateral` = (ego y, half width of the ego's band), only
     the moments the target (at its lateral speed) overlaps that band count: a car cutting in
-    matters from when it is in the lane; inf when it never is."""
+    matters from when it is in the lane; inf when it never is. With `resistance` = (c, r) the
+    car's drag c v^2 (c in 1/m) and rolling resistance r (m/s^2) decelerate it too."""
     if target.motion is MotionClass.ONCOMING:
         return -math.inf
     v0 = max(v_ego, 0.0)
@@ -57,7 +59,10 @@ def braking_min_gap(
     t = np.arange(0.0, t_end + _STEP, _STEP)
     ramp = np.clip((t - dead) / max(build_up, 1e-9), 0.0, 1.0)
     decel_t = a0 + (decel - a0) * ramp
-    v = np.maximum(v0 - np.concatenate(([0.0], np.cumsum(decel_t[:-1] * _STEP))), 0.0)
+    if resistance is None:
+        v = np.maximum(v0 - np.concatenate(([0.0], np.cumsum(decel_t[:-1] * _STEP))), 0.0)
+    else:
+        v = _resisted_speed(v0, decel_t, resistance)
     x_ego = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * _STEP)))
     if a_obj < 0.0 and v_obj > 0.0:
         t_stop = v_obj / -a_obj
@@ -74,3 +79,15 @@ def braking_min_gap(
             return math.inf
         gap = gap[inside]
     return float(np.min(gap))
+
+
+def _resisted_speed(v0: float, decel: np.ndarray, resistance: tuple[float, float]) -> np.ndarray:
+    """The speed at each sample braking at `decel` with drag c v^2 and rolling resistance r on
+    top (the same explicit steps as without them)."""
+    c, r = resistance
+    v = np.empty_like(decel)
+    speed = v0
+    for k, a in enumerate(decel.tolist()):
+        v[k] = speed
+        speed = max(speed - (a + c * speed * speed + (r if speed > 0.0 else 0.0)) * _STEP, 0.0)
+    return v

@@ -7,8 +7,9 @@ and runs with any implementation. What each mode commands:
 - normal, warning: keep the lane (a lane-keeping plan to the lane centre, from where the ego
   is within `lane_return_ay` after a manoeuvre, `controller.lane_return`) and hold the speed;
 - brake: ``-a_min``; full brake: ``-a_max`` while that avoids, else the full demand
-  (`full_demand`, the brake system's full range, which the ABS turns into the road's limit);
-  pre-crash: the full demand; all keep the lane;
+  (`full_demand`, the brake system's full range, which the ABS turns into the road's limit),
+  with `full_brake_share` > 0 (the `limit` profile) the full demand at once; pre-crash: the
+  full demand; all keep the lane;
 - steer: follow the planner's path, replanned every `replan_period` (the planner's `replan`
   when it has one, which continues the chosen evasion, else `plan`) with the current targets,
   and ``-steer_decel`` capped by the longitudinal share of the friction circle that the plan's
@@ -155,6 +156,7 @@ class Controller:
             max(-ego.ax, 0.0),
             (ego.y, band),
             lambda decel: self._demands.elapsed(ego.t, decel),
+            self._vehicle.resistance_decel,
         )
         if self._lane is None:
             self._lane = road.lane_index(ego.y)
@@ -246,6 +248,7 @@ class Controller:
             lateral,
             risk.limit_gap,
             steer_later,
+            self._vehicle.resistance_decel,
         )
         return with_last_point(risk, threats, v_ego, self._cfg, a_ego, point)
 
@@ -405,6 +408,8 @@ class Controller:
             ax_limit = mu_g
             full = cfg.full_demand
             a_max = risk.a_max if risk.braking_avoids(0.0) else full
+            if cfg.full_brake_share > 0.0:  # full braking is the full demand (`full_braking`)
+                a_max = full
             decel = {Mode.BRAKE: risk.a_min, Mode.FULL_BRAKE: a_max, Mode.PRECRASH: full}
             a_target = -decel.get(mode, 0.0)
             if -a_target > ax_limit:  # the full demand: the ABS holds the road's limit

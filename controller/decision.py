@@ -104,6 +104,14 @@ class DecisionConfig:
     # which the ABS turns into the road's limit
     last_point_lookahead: float = 0.0  # s, > 0: act at the last point to brake or steer, tested
     # this far ahead every cycle (`controller.last_point`, the `limit` profile); 0: the distances
+    brake_preference: float = 0.0  # s, > 0 (with the look-ahead): at the last point to brake,
+    # brake only when no evasion is found this much later (the last point of the best action,
+    # braking while it comes no more than this before steering's); 0: braking wherever it avoids
+    brake_first_speed: float = 0.0  # m/s, up to this ego speed braking wherever it avoids, all
+    # the same (UN R152's range asks an AEBS to brake; the `limit` profile); above it, as above
+    full_brake_share: float = 0.0  # > 0: full braking commands `full_demand` and is predicted
+    # at this share of mu g (what the ABS holds, identified on the plant), built up at the full
+    # demand's rate (`full_braking`, the `limit` profile); 0: at a_max over the whole build-up
 
     def __post_init__(self) -> None:
         nonnegative = {
@@ -122,6 +130,9 @@ class DecisionConfig:
             "plan_clearance_min",
             "oncoming_clearance_min",
             "last_point_lookahead",
+            "full_brake_share",
+            "brake_preference",
+            "brake_first_speed",
         }
         for f in fields(self):
             value = getattr(self, f.name)
@@ -134,6 +145,10 @@ class DecisionConfig:
                     raise ValueError(f"DecisionConfig.{f.name} must be >= 0, got {value!r}")
             elif value <= 0.0:
                 raise ValueError(f"DecisionConfig.{f.name} must be > 0, got {value!r}")
+        if self.full_brake_share > 1.0:
+            raise ValueError(
+                f"DecisionConfig.full_brake_share must be <= 1, got {self.full_brake_share!r}"
+            )
         if self.a_min > self.a_max:
             raise ValueError(f"DecisionConfig: a_min ({self.a_min}) exceeds a_max ({self.a_max})")
         if self.ttc_inv_warning >= self.ttc_inv_steer:
@@ -182,6 +197,7 @@ class RiskAssessment:
     a_min: float
     a_max: float
     brake_gap: float = math.inf  # m, smallest gap left over all threats braking at a_max now
+    # (with `full_brake_share` > 0: at the full demand, as `limit_gap`)
     limit_gap: float = math.inf  # m, the same braking at the friction limit mu g
 
     def braking_avoids(self, margin: float) -> bool:
@@ -246,6 +262,18 @@ def target_risk(
     return TargetRisk(target, level, release, d, ttc_inv, reason)
 
 
+def full_braking(mu: float, cfg: DecisionConfig) -> tuple[float, BrakeTiming]:
+    """The deceleration and brake timing that full braking at the friction limit is predicted
+    with: with `full_brake_share` > 0 the full demand, which the ABS holds at that share of
+    mu g and which reaches it in that part of the build-up (the brake ramps the demand, not the
+    road's limit, over tau2); else mu g over the whole build-up."""
+    if cfg.full_brake_share <= 0.0:
+        return mu * G, cfg.timing
+    decel = cfg.full_brake_share * mu * G
+    ramp = min(decel / cfg.full_demand, 1.0)
+    return decel, replace(cfg.timing, tau2=cfg.tau2 * ramp)
+
+
 def assess_risk(
     threats: Sequence[Target],
     v_ego: float,
@@ -254,28 +282,32 @@ def assess_risk(
     a_ego: float = 0.0,
     lateral: tuple[float, float] | None = None,
     elapsed: Callable[[float], float] | None = None,
+    resistance: tuple[float, float] | None = None,
 ) -> RiskAssessment:
     """The worst threat (highest level, then smallest gap) with friction-limited decelerations
     and what braking from now would leave (`lateral`: the ego's y and band half width, see
     `controller.brake_outcome.braking_min_gap`; `elapsed(decel)`: how long ago a demand of
-    `decel` was commanded, `controller.brake_demand`, none when not given)."""
+    `decel` was commanded, `controller.brake_demand`, none when not given; `resistance`: the
+    car's drag and rolling resistance, counted with `full_brake_share` > 0)."""
     a_min, a_max = decel_limits(mu, cfg.a_min, cfg.a_max)
     risks = [target_risk(t, v_ego, a_min, a_max, cfg, a_ego) for t in threats]
     worst = min(risks, key=lambda r: (-r.level, r.target.gap), default=None)
     release = max((r.release_level for r in risks), default=RiskLevel.NONE)
     v, a0 = max(v_ego, 0.0), max(a_ego, 0.0)
-    gaps = []
-    for decel in (a_max, mu * G):
-        timing = cfg.timing
+
+    def gap(decel: float, timing: BrakeTiming, resist: tuple[float, float] | None) -> float:
         if elapsed is not None:
             timing = replace(timing, elapsed=elapsed(decel))
-        gaps.append(
-            min(
-                (braking_min_gap(t, v, a0, decel, timing, lateral) for t in threats),
-                default=math.inf,
-            )
+        return min(
+            (braking_min_gap(t, v, a0, decel, timing, lateral, resist) for t in threats),
+            default=math.inf,
         )
-    brake_gap, limit_gap = gaps
+
+    if cfg.full_brake_share > 0.0:  # full braking is the full demand (`full_braking`)
+        brake_gap = limit_gap = gap(*full_braking(mu, cfg), resistance)
+    else:
+        brake_gap = gap(a_max, cfg.timing, None)
+        limit_gap = gap(*full_braking(mu, cfg), None)
     return RiskAssessment(
         worst=worst,
         release_level=release,

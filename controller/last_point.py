@@ -5,18 +5,21 @@ from which the best action still avoids with margin. Every cycle, on the control
 models, it asks whether waiting `last_point_lookahead` seconds would still leave a way out:
 
 - braking: the ego and every in-lane threat moved on by the look-ahead (the ego at its present
-  deceleration), full braking at the friction limit from there (`braking_min_gap`, the brake's
-  dead time and build-up included) still leaves `brake_margin`;
-- steering (asked only when braking could not wait and braking from now does not avoid
-  either): the planner still finds an evasion, whose predicted clearance holds, from that
-  later state.
+  deceleration), full braking from there (`controller.decision.full_braking`: the full demand,
+  the brake's dead time and build-up and, with `full_brake_share`, the car's drag) still leaves
+  `brake_margin`;
+- steering (asked only when braking could not wait): the planner still finds an evasion, whose
+  predicted clearance holds, from that later state.
 
-Braking is preferred where it avoids (issue 14: steer only where braking cannot avoid; UN R152
-asks for braking): when braking could not wait but braking from now still avoids, this is the
-last point to brake and the threats are critical, so the decision brakes. Otherwise the
+When braking could not wait but braking from now still avoids, this is the last point to brake.
+The decision brakes there (the threats are critical) unless steering's last point comes more
+than `brake_preference` later, i.e. the planner still finds an evasion from the state that much
+later: then the best action is steering and the threats stay a warning until its last point.
+Up to `brake_first_speed` (UN R152's range, where an AEBS is asked to brake) and with
+`brake_preference` 0, braking is taken wherever it avoids (issue 14's order). Otherwise the
 threats stay at most a warning (the warnings stay as they are) until neither braking nor an
-evasion could wait, and the decision evades, else pre-crash brakes. Oncoming threats keep
-their TTC^-1 levels.
+evasion could wait, and the decision evades, else pre-crash brakes. Oncoming threats keep their
+TTC^-1 levels.
 """
 
 from __future__ import annotations
@@ -24,9 +27,14 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
-from common.constants import G
 from controller.brake_outcome import braking_min_gap
-from controller.decision import DecisionConfig, RiskAssessment, RiskLevel, target_risk
+from controller.decision import (
+    DecisionConfig,
+    RiskAssessment,
+    RiskLevel,
+    full_braking,
+    target_risk,
+)
 from controller.types import EgoState, MotionClass, Target
 
 
@@ -40,11 +48,13 @@ class LastPoint:
     brake_waits: bool
     brake_now_avoids: bool
     steer_later: bool | None  # None: not asked (braking could wait, or avoids from now)
+    steer_waits: bool = False  # at the last point to brake, an evasion is found a preference later
 
     @property
     def act_now(self) -> bool:
-        """The last point to brake (braking avoids now, not later), or to steer."""
-        if self.brake_waits:
+        """The last point to brake (braking avoids now, not later) unless steering can wait
+        longer than `brake_preference`, or the last point to steer."""
+        if self.brake_waits or self.steer_waits:
             return False
         return self.brake_now_avoids or self.steer_later is False
 
@@ -74,17 +84,21 @@ def last_point(
     lateral: tuple[float, float],
     brake_now_gap: float,
     steer_later: Callable[[EgoState, float], bool],
+    resistance: tuple[float, float] | None = None,
 ) -> LastPoint:
     """The last-point test of this cycle; `brake_now_gap` is the gap full braking at the friction
     limit from now keeps (`RiskAssessment.limit_gap`), `steer_later(ego_then, dt)` asks the
-    planner."""
+    planner; `resistance` (the car's drag and rolling resistance) counts with
+    `full_brake_share` > 0, as in `controller.decision.assess_risk`."""
     dt = cfg.last_point_lookahead
     in_lane = [t for t in threats if t.motion is not MotionClass.ONCOMING]
     v_then = max(v_ego - a_ego * dt, 0.0)
     lat = (lateral[0] + ego.vy * dt, lateral[1])
+    decel, timing = full_braking(mu, cfg)
+    resist = resistance if cfg.full_brake_share > 0.0 else None
     gap = min(
         (
-            braking_min_gap(advanced(t, v_ego, dt), v_then, a_ego, mu * G, cfg.timing, lat)
+            braking_min_gap(advanced(t, v_ego, dt), v_then, a_ego, decel, timing, lat, resist)
             for t in in_lane
         ),
         default=float("inf"),
@@ -93,6 +107,10 @@ def last_point(
     if gap >= cfg.brake_margin:
         return LastPoint(gap, True, now_avoids, None)
     if now_avoids:
+        wait = cfg.brake_preference
+        steering_may_wait = wait > 0.0 and v_ego > cfg.brake_first_speed
+        if steering_may_wait and steer_later(ego_advanced(ego, wait), wait):
+            return LastPoint(gap, False, True, True, steer_waits=True)
         return LastPoint(gap, False, True, None)
     return LastPoint(gap, False, False, steer_later(ego_advanced(ego, dt), dt))
 

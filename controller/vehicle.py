@@ -58,6 +58,16 @@ class VehicleConfig:
         """Mass the longitudinal forces accelerate, rotating parts included."""
         return self.mass + self.rotating_mass
 
+    @property
+    def resistance_decel(self) -> tuple[float, float]:
+        """(c, r): the drag c v^2 (c in 1/m) and the rolling resistance r (m/s^2) as
+        decelerations of the effective mass (what a braking prediction adds to the brakes)."""
+        m = self.effective_mass
+        return (
+            0.5 * self.air_density * self.drag_area / m,
+            self.rolling_resistance * self.mass * G / m,
+        )
+
     def resistance_force(self, speed: float) -> float:
         """Aerodynamic drag plus rolling resistance at a forward speed, N (opposing motion)."""
         drag = 0.5 * self.air_density * self.drag_area * speed * abs(speed)

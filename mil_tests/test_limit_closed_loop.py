@@ -81,18 +81,17 @@ def test_icy_evasion_does_not_spin_and_stays_on_the_road(icy) -> None:
 
 @pytest.mark.req("LIM-007")
 def test_the_last_point_is_not_early_on_a_seeded_sample_of_fast_envelope_cells() -> None:
+    from mil.whatif.branches import STEER_BRANCHES
     from mil.whatif.last_point_check import check_envelope
 
-    fast = [c for c in envelope.cells(SPEC) if c[1] >= 30.0]
+    fast = [c for c in envelope.cells(SPEC) if c[1] >= 25.0]
     checks = check_envelope("limit", random.Random(15).sample(fast, 3))
     for c in checks:
-        assert not c.collision, c  # acting that late still avoids
-        assert c.trigger is not None and c.plant_last is not None, c
-    # at least 90 % of three: every one. Against braking first (issue 14's order, R152), not
-    # against the best branch: braking is preferred where the plant's braking from the trigger
-    # still avoids, so at these speeds the trigger is the last point to brake, up to 1.5 s
-    # before the last point to steer (issue 15's acceptance 4 as written is not met there)
-    assert all(c.not_early_braking_first for c in checks), checks
+        assert not c.collision and c.trigger is not None, c  # acting that late still avoids
+        # every branch was played from 0.2 s after the trigger (none collided before)
+        assert [b.name for b in c.later] == ["brake", *STEER_BRANCHES], c
+    # at least 90 % of three: every one; none of the plant's branches clears by its margin
+    assert all(c.not_early for c in checks), [(c.mu, c.speed, c.clearing) for c in checks]
 
 
 @pytest.mark.req("LIM-008")

@@ -16,6 +16,8 @@ from controller.types import ActuatorCommand, ControllerInput, Diagnostics, Mode
 from models.actors import Trigger
 from models.driver import Driver, DriverAction, DriverSpec
 
+WHEEL_RANGE = 20.0  # rad, the plant's steering-wheel command range (fmu_src/variables.csv)
+
 
 def full_brake_driver(t: float) -> Driver:
     """A driver who presses the brake pedal fully from t on (and does nothing else)."""
@@ -66,4 +68,5 @@ class SteerLaw:
         else:
             v = max(math.hypot(ego.vx, ego.vy), 2.0)
             wheel = -self.steering_ratio * self.wheelbase * ego.yaw / (v * self.heading_tau)
+            wheel = min(max(wheel, -WHEEL_RANGE), WHEEL_RANGE)  # slow and turned: past the stop
         return ActuatorCommand(wheel, 0.0, 0.0), _diag(self.name)
