@@ -15,11 +15,13 @@ When braking could not wait but braking from now still avoids, this is the last 
 The decision brakes there (the threats are critical) unless steering's last point comes more
 than `brake_preference` later, i.e. the planner still finds an evasion from the state that much
 later: then the best action is steering and the threats stay a warning until its last point.
-Up to `brake_first_speed` (UN R152's range, where an AEBS is asked to brake) and with
-`brake_preference` 0, braking is taken wherever it avoids (issue 14's order). Otherwise the
-threats stay at most a warning (the warnings stay as they are) until neither braking nor an
-evasion could wait, and the decision evades, else pre-crash brakes. Oncoming threats keep their
-TTC^-1 levels.
+This waiting is only for stopped threats: a moving one is moved on at its present velocity, and
+a braking car's stop (its deceleration estimate lags there) can close the way out between two
+cycles. Up to `brake_first_speed` (UN R152's range, where an AEBS is asked to brake), for a
+moving threat and with `brake_preference` 0, braking is taken wherever it avoids (issue 14's
+order). Otherwise the threats stay at most a warning (the warnings stay as they are) until
+neither braking nor an evasion could wait, and the decision evades, else pre-crash brakes.
+Oncoming threats keep their TTC^-1 levels.
 """
 
 from __future__ import annotations
@@ -108,7 +110,8 @@ def last_point(
         return LastPoint(gap, True, now_avoids, None)
     if now_avoids:
         wait = cfg.brake_preference
-        steering_may_wait = wait > 0.0 and v_ego > cfg.brake_first_speed
+        stationary = all(t.motion is MotionClass.STATIONARY for t in in_lane)
+        steering_may_wait = wait > 0.0 and v_ego > cfg.brake_first_speed and stationary
         if steering_may_wait and steer_later(ego_advanced(ego, wait), wait):
             return LastPoint(gap, False, True, True, steer_waits=True)
         return LastPoint(gap, False, True, None)

@@ -5,6 +5,7 @@ branches that judge it."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -129,6 +130,14 @@ def test_above_the_brake_first_speed_braking_waits_for_a_later_last_point_to_ste
         assert planner.asked == asked and point.act_now is acts, (v, feasible)
         level = with_last_point(risk, [target], v, cfg, 0.0, point).level
         assert (level is RiskLevel.CRITICAL) is acts and level >= RiskLevel.WARNING
+    # a car braking ahead (its stop is not foreseen at its present velocity): braking, unasked
+    v, lead = 25.0, replace(_just_inside_the_last_point_to_brake(25.0, cfg), vx=0.05, ax=-7.0)
+    lead = replace(lead, motion=MotionClass.EMERGENCY_BRAKING)
+    risk = assess_risk([lead], v, 1.0, cfg, 0.0, lateral)
+    assert risk.limit_gap >= cfg.brake_margin  # it stops within the gap: it keeps the margin
+    planner = _Planner(True)
+    point = last_point([lead], _ego(v), v, 1.0, cfg, 0.0, lateral, risk.limit_gap, planner)
+    assert planner.asked == [] and point.act_now
 
 
 @pytest.mark.req("LIM-022")
