@@ -40,6 +40,7 @@ def braking_min_gap(
     timing: BrakeTiming,
     lateral: tuple[float, float] | None = None,
     pending: Callable[[np.ndarray], np.ndarray] | None = None,
+    resistance: tuple[float, float] | None = None,
 ) -> float:
     """Smallest gap (m, near face to front bumper) to `target` while braking at `decel` (> 0)
     from now, the ego's present deceleration `a_ego` (>= 0) acting through the dead time (what
@@ -49,7 +50,8 @@ def braking_min_gap(
     matters from when it is in the lane; inf when it never is. `pending(t)` is the brake level
     the demands already commanded give at t s from now (`BrakeDemandLog.in_flight`): the
     deceleration is at least that plus the new demand's own build-up after a whole dead time,
-    up to `decel`."""
+    up to `decel`. With `resistance` = (c, r) the car's drag c v^2 (c in 1/m) and rolling
+    resistance r (m/s^2) decelerate it too."""
     if target.motion is MotionClass.ONCOMING:
         return -math.inf
     v0 = max(v_ego, 0.0)
@@ -68,7 +70,10 @@ def braking_min_gap(
     if pending is not None:
         own = decel * np.clip((t - timing.tau1) / max(timing.tau2, 1e-9), 0.0, 1.0)
         decel_t = np.maximum(decel_t, np.minimum(pending(t) + own, decel))
-    v = np.maximum(v0 - np.concatenate(([0.0], np.cumsum(decel_t[:-1] * _STEP))), 0.0)
+    if resistance is None:
+        v = np.maximum(v0 - np.concatenate(([0.0], np.cumsum(decel_t[:-1] * _STEP))), 0.0)
+    else:
+        v = _resisted_speed(v0, decel_t, resistance)
     x_ego = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * _STEP)))
     if a_obj < 0.0 and v_obj > 0.0:
         t_stop = v_obj / -a_obj
@@ -85,3 +90,15 @@ def braking_min_gap(
             return math.inf
         gap = gap[inside]
     return float(np.min(gap))
+
+
+def _resisted_speed(v0: float, decel: np.ndarray, resistance: tuple[float, float]) -> np.ndarray:
+    """The speed at each sample braking at `decel` with drag c v^2 and rolling resistance r on
+    top (the same explicit steps as without them)."""
+    c, r = resistance
+    v = np.empty_like(decel)
+    speed = v0
+    for k, a in enumerate(decel.tolist()):
+        v[k] = speed
+        speed = max(speed - (a + c * speed * speed + (r if speed > 0.0 else 0.0)) * _STEP, 0.0)
+    return v

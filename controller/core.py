@@ -9,6 +9,7 @@ and runs with any implementation. What each mode commands:
 - brake: ``-a_min``; full brake: ``-a_max`` while that avoids, else the full demand
   (`full_demand`, the brake system's full range, which the ABS turns into the road's limit);
   a stage capped at the friction limit (eq. 4: ``mu g`` at or below it) is the full demand;
+  with `full_brake_share` > 0 (the `limit` profile) full braking is the full demand at once;
   pre-crash: the full demand; all keep the lane;
 - steer: follow the planner's path, replanned every `replan_period` (the planner's `replan`
   when it has one, which continues the chosen evasion, else `plan`) with the current targets,
@@ -172,6 +173,7 @@ class Controller:
             (ego.y, band),
             lambda decel: self._demands.elapsed(ego.t, decel),
             lambda ahead: self._demands.in_flight(ego.t, ahead, self._cfg.tau1, self._cfg.tau2),
+            self._vehicle.resistance_decel,
         )
         if self._lane is None:
             self._lane = road.lane_index(ego.y)
@@ -265,6 +267,7 @@ class Controller:
             lateral,
             risk.limit_gap,
             steer_later,
+            self._vehicle.resistance_decel,
         )
         return with_last_point(risk, threats, v_ego, self._cfg, a_ego, point)
 
@@ -425,6 +428,8 @@ class Controller:
             ax_limit = mu_g
             full = cfg.full_demand
             a_max = risk.a_max if risk.braking_avoids(0.0) else full
+            if cfg.full_brake_share > 0.0:  # full braking is the full demand (`full_braking`)
+                a_max = full
             decel = {Mode.BRAKE: risk.a_min, Mode.FULL_BRAKE: a_max, Mode.PRECRASH: full}
             decel = {m: _at_limit(a, mu_g, full) for m, a in decel.items()}
             a_target = -decel.get(mode, 0.0)
