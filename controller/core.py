@@ -42,7 +42,7 @@ from controller.decision import (
 )
 from controller.lane_return import LaneReturn, lane_keeping_plan, lane_return
 from controller.last_point import advanced, last_point, with_last_point
-from controller.plan_check import plan_clearance
+from controller.plan_check import oriented_clearance, plan_clearance
 from controller.targets import TargetSelection, TargetSelector, ego_speed_along_road
 from controller.tracking import Tracker, TrackingConfig
 from controller.types import (
@@ -320,11 +320,12 @@ class Controller:
         cfg = self._cfg
         oncoming = tuple(tg for tg in targets if tg.motion is MotionClass.ONCOMING)
         others = tuple(tg for tg in targets if tg.motion is not MotionClass.ONCOMING)
+        check = oriented_clearance if cfg.plan_check_oriented else plan_clearance
         for group, least in (
             (others, cfg.plan_clearance_min),
             (oncoming, cfg.oncoming_clearance_min),
         ):
-            clearance = plan_clearance(plan, group, t, self._vehicle)
+            clearance = check(plan, group, t, self._vehicle)
             extra["plan_clearance"] = min(extra.get("plan_clearance", math.inf), clearance)
             if clearance < least:
                 return f"plan's predicted clearance {clearance:.2f} m < {least:g} m"

@@ -18,16 +18,24 @@ window, see `controller.hazard`), stay clear of the obstacle's lateral extent by
 
 th_max = atan(v_y_max / v_x) (eq. 9). Each bound holds at every sample whose neighbouring
 interval touches the window, and `extra_margin` absorbs what happens between samples.
+
+With `strips` (the `limit` profile) a near obstacle bounds A by the ego's footprint at the
+headings it can have (`controller.hazard.strip_clearance`) over each sample's interval, from the
+obstacle's position along the road then, instead of by `d_near` over the whole window: the
+yawed nose needs less than the swept footprint. A heading floor at a sample (a lateral speed the
+path must keep there and at the next sample, `Corridor.heading_floor`) is used where it needs
+less than the heading 0.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-from controller.hazard import EgoFootprint, HazardWindow, max_reach
+from controller.hazard import EgoFootprint, HazardWindow, interval_clearance, max_reach
 from controller.types import RoadInfo
 
 
@@ -47,6 +55,17 @@ class Corridor:
     hold: np.ndarray
     windows: tuple[HazardWindow, ...]
     blocked: str
+    heading_floor: np.ndarray | None = None  # rad: |heading| towards `side` at least this
+
+
+@dataclass(frozen=True)
+class Strip:
+    """Where an obstacle lies along the road per sample, relative to A: its near face's
+    distance ahead of A (lowest and highest over the ego's possible travels) and its length."""
+
+    near_lo: np.ndarray
+    near_hi: np.ndarray
+    length: float
 
 
 def road_edges(road: RoadInfo) -> tuple[float, float]:
@@ -81,6 +100,8 @@ def build_corridor(
     extra_margin: float,
     target_lane: tuple[float, float] | None = None,
     occupancy: float = 0.25,
+    strips: Mapping[int, Strip] | None = None,
+    heading_floor: np.ndarray | None = None,
 ) -> Corridor:
     """The drivable area for an evasion from lateral position `origin` towards `y_end`.
 
@@ -88,6 +109,8 @@ def build_corridor(
     change, the ego lane for an evasion within it. `target_lane` (right, left boundary) is the
     lane a lane change ends in, None for an evasion within the lane. `origin` is where the
     evasion began (A's lateral position); the ego does not swing back past it (eq. 6's 0).
+    `strips` (by track id) switch a near obstacle's bound to the footprint at the headings
+    between `heading_floor` (per sample, default 0) and `heading_max`.
     """
     if side not in (1, -1):
         raise ValueError(f"build_corridor: side must be +1 or -1, got {side}")
@@ -104,6 +127,8 @@ def build_corridor(
     y_min[-1] = max(y_min[-1], y_end - end_tolerance)
     y_max[-1] = min(y_max[-1], y_end + end_tolerance)
     hold = np.zeros(n, dtype=bool)
+    floor = np.zeros(n) if heading_floor is None else heading_floor
+    used = np.zeros(n)  # the heading floors the bounds count on
     d_near, d_far = lateral_margins(ego, heading_max, extra_margin)
     lo_ego, hi_ego = origin - half, origin + half
     static_min, static_max = y_min.copy(), y_max.copy()
@@ -130,11 +155,16 @@ def build_corridor(
             y_max[ks] = np.minimum(y_max[ks], w.y_low - d_far)
         elif far:
             y_min[ks] = np.maximum(y_min[ks], w.y_high + d_far)
-        elif side > 0:
-            y_min[ks] = np.maximum(y_min[ks], w.y_high + d_near)
-            hold[ks] = True
         else:
-            y_max[ks] = np.minimum(y_max[ks], w.y_low - d_near)
+            near = d_near
+            if strips is not None and w.track_id in strips:
+                need, taken = _footprint_need(strips[w.track_id], floor, heading_max, ego)
+                near = need[ks] + extra_margin
+                used[ks] = np.maximum(used[ks], taken[ks])
+            if side > 0:
+                y_min[ks] = np.maximum(y_min[ks], w.y_high + near)
+            else:
+                y_max[ks] = np.minimum(y_max[ks], w.y_low - near)
             hold[ks] = True
         limiting.append((k0, w.track_id))
     closed = np.flatnonzero(y_min > y_max)
@@ -156,4 +186,27 @@ def build_corridor(
         hold=hold,
         windows=windows,
         blocked=blocked,
+        heading_floor=None if strips is None else used,
     )
+
+
+def _footprint_need(
+    strip: Strip, floor: np.ndarray, heading_max: float, ego: EgoFootprint
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per sample k, the clearance A needs from the obstacle over [t_k, t_{k+1}]: the largest
+    `interval_clearance` over the headings the path may have there (it is monotone in the
+    heading on each piece, so the ends and a few points between bound it). With the floor
+    from sample 1 on where it needs less than heading 0; also the floors taken (0: none)."""
+    lo = np.minimum(strip.near_lo, np.append(strip.near_lo[1:], strip.near_lo[-1]))
+    hi = np.maximum(strip.near_hi, np.append(strip.near_hi[1:], strip.near_hi[-1]))
+    grid = np.linspace(0.0, 1.0, 5)[:, None]
+
+    def need(start: np.ndarray) -> np.ndarray:
+        heading = start + grid * (heading_max - start)
+        return np.max(interval_clearance(ego, lo, hi, strip.length, heading), axis=0)
+
+    at_zero = need(np.zeros_like(floor))
+    floored = need(np.minimum(floor, heading_max))
+    better = floored < at_zero - 1e-9
+    better[0] = False
+    return np.where(better, floored, at_zero), np.where(better, floor, 0.0)

@@ -50,6 +50,9 @@ from controller.safety_distance import (
 )
 from controller.types import DriverInput, Mode, MotionClass, PlanResult, Target
 
+# the boolean keys of DecisionConfig (every other key is a number)
+SWITCHES = frozenset({"plan_check_oriented"})
+
 
 @dataclass(frozen=True)
 class DecisionConfig:
@@ -100,6 +103,8 @@ class DecisionConfig:
     threat_gone_time: float = 0.2  # s, no threat left this long ends a steering manoeuvre
     plan_clearance_min: float = 0.0  # m, a plan predicted to pass any object closer is given up
     oncoming_clearance_min: float = 0.15  # m, the same for an oncoming car (its drift may go on)
+    plan_check_oriented: bool = False  # the plan check's boxes turned as they are, not bounded
+    # along the road's axes (`controller.plan_check.oriented_clearance`; the `limit` profile)
     full_demand: float = 15.0  # m/s^2, pre-crash brake demand: the brake system's full range,
     # which the ABS turns into the road's limit
     last_point_lookahead: float = 0.0  # s, > 0: act at the last point to brake or steer, tested
@@ -125,6 +130,12 @@ class DecisionConfig:
         }
         for f in fields(self):
             value = getattr(self, f.name)
+            if f.name in SWITCHES:
+                if not isinstance(value, bool):
+                    raise ValueError(
+                        f"DecisionConfig.{f.name} must be true or false, got {value!r}"
+                    )
+                continue
             if isinstance(value, bool) or not isinstance(value, float | int):
                 raise ValueError(f"DecisionConfig.{f.name} must be a number, got {value!r}")
             if not math.isfinite(value):

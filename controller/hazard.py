@@ -262,3 +262,42 @@ def braking_hazard_window(
     t_enter = max(float(t[k_enter]) - step, 0.0)
     t_exit = float(t[k_enter + after[0]]) if after.size else math.inf
     return _window(track_id, obstacle, t_enter, t_exit, t_max)
+
+
+def strip_clearance(
+    ego: EgoFootprint, near: np.ndarray, far: np.ndarray, heading: np.ndarray
+) -> np.ndarray:
+    """How far A must stay beside an obstacle that occupies the strip [near, far] ahead of A
+    along the road, with the ego yawed by `heading` (rad, >= 0) towards the side it passes on:
+    minus the lateral offset from A of the ego's lowest point over the strip (the `limit`
+    profile's footprint at the planned heading, instead of swept over all headings).
+
+    The ego's edge facing the obstacle, body points (u, -B/2) for -S_r <= u <= S_f, lies at
+    (u cos th + B/2 sin th, u sin th - B/2 cos th) from A; over the strip the lowest of its points
+    is the rearmost, u = (near - B/2 sin th) / cos th, clipped to the bumpers (conservative
+    where only a corner reaches in). -inf where no corner reaches the strip. Arrays broadcast.
+    """
+    c, s = np.cos(heading), np.sin(heading)
+    half = 0.5 * ego.width
+    front = ego.front * c + half * s  # the facing front corner, the ego's foremost point
+    rear = -(ego.rear * c + half * s)  # the far rear corner, its rearmost
+    u = np.clip((near - half * s) / c, -ego.rear, ego.front)
+    need = half * c - u * s
+    return np.where((near < front) & (far > rear), need, -np.inf)
+
+
+def interval_clearance(
+    ego: EgoFootprint,
+    near_lo: np.ndarray,
+    near_hi: np.ndarray,
+    length: float,
+    heading: np.ndarray,
+) -> np.ndarray:
+    """`strip_clearance` over every position of a strip of `length` whose near face lies
+    between `near_lo` and `near_hi` ahead of A: the need falls as the strip lies further ahead,
+    so the largest is at the nearest position where it still overlaps. Arrays broadcast."""
+    c, s = np.cos(heading), np.sin(heading)
+    rear = -(ego.rear * c + 0.5 * ego.width * s)
+    d = np.maximum(near_lo, rear - length + 1e-9)
+    need = strip_clearance(ego, d, d + length, heading)
+    return np.where(d <= near_hi, need, -np.inf)

@@ -43,3 +43,39 @@ def plan_clearance(
         sep_y = np.abs(target.y + target.vy * dt - cy) - (ey + hy)
         best = min(best, float(np.min(np.maximum(sep_x, sep_y))))
     return best
+
+
+def oriented_clearance(
+    plan: Plan, targets: Sequence[Target], t: float, vehicle: VehicleConfig
+) -> float:
+    """`plan_clearance` between the boxes as they are turned (the `limit` profile): the largest
+    gap along the four edge normals of the two rectangles (the separating-axis test; >= 0
+    exactly when they do not overlap), not along the road's axes, where a yawed ego's
+    road-aligned bounding box covers more than the car."""
+    keep = plan.t >= t - 1e-9
+    if not targets or not keep.any():
+        return math.inf
+    dt = plan.t[keep] - t
+    heading = plan.heading[keep]
+    ahead = vehicle.cg_to_front - 0.5 * vehicle.length
+    e = np.stack([np.cos(heading), np.sin(heading)], axis=-1)  # ego's axes, (m, 2) each
+    f = np.stack([-e[:, 1], e[:, 0]], axis=-1)
+    cx = plan.x[keep] + ahead * e[:, 0]
+    cy = plan.y[keep] + ahead * e[:, 1]
+    best = math.inf
+    for target in targets:
+        g = np.array([math.cos(target.heading), math.sin(target.heading)])
+        h = np.array([-g[1], g[0]])
+        dx = target.x + target.vx * dt - cx
+        dy = target.y + target.vy * dt - cy
+        gaps = []
+        for n in (e, f, np.broadcast_to(g, e.shape), np.broadcast_to(h, e.shape)):
+            reach = 0.5 * (
+                vehicle.length * np.abs(np.sum(e * n, axis=1))
+                + vehicle.width * np.abs(np.sum(f * n, axis=1))
+                + target.length * np.abs(n @ g)
+                + target.width * np.abs(n @ h)
+            )
+            gaps.append(np.abs(dx * n[:, 0] + dy * n[:, 1]) - reach)
+        best = min(best, float(np.min(np.max(gaps, axis=0))))
+    return best

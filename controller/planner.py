@@ -32,7 +32,7 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from common.constants import G
-from controller.corridor import Corridor, build_corridor, road_edges
+from controller.corridor import Corridor, Strip, build_corridor, road_edges
 from controller.evasion_speed import EvasionSpeed, braking_speed
 from controller.hazard import (
     EgoFootprint,
@@ -51,6 +51,11 @@ from controller.path_qp import (
 )
 from controller.types import EgoState, MotionClass, Plan, PlanResult, RoadInfo, Target
 from controller.vehicle import VehicleConfig
+
+# With `footprint_heading`: the heading floors tried in turn, as shares of the heading of the
+# fastest lateral move the limits allow (0: none; a floor asks the path for that lateral speed
+# while the ego's nose passes the obstacle, which lets A pass it closer)
+FLOOR_SHARES = (0.0, 0.5, 0.8)
 
 
 @dataclass(frozen=True)
@@ -74,6 +79,9 @@ class PlannerConfig:
     end_vy_tolerance: float = 0.05  # |v_y| at the horizon end, m/s
     end_ay_tolerance: float = 0.1  # |a_y| at the horizon end, m/s^2
     extra_margin: float = 0.05  # lateral clearance beyond eqs. (8-9), m
+    footprint_heading: bool = False  # a near obstacle bounds A by the footprint at the path's
+    # headings (`controller.corridor`, heading floors `FLOOR_SHARES`), not swept over all
+    # headings up to heading_max (the `limit` profile)
     clearance: float = 0.5  # m, clearance aimed for first (no further than the end lane's
     # centre, or the corridor's middle within the lane), extra_margin only if that has no path
     edge_margin: float = 0.0  # clearance of the ego's side from the road or lane edge, m
@@ -249,6 +257,7 @@ class EvasionPlannerQP:
         if problem:
             return PlanResult(False, problem)
         windows = self._windows(start, targets)
+        strips = self._strips(start, targets)
         centre = self._lane_centre(start.y, road)
         right, left = road_edges(road)
         tried: list[Candidate] = []
@@ -262,6 +271,7 @@ class EvasionPlannerQP:
                         windows,
                         _Evasion(side, "lane_change", lane, start.y),
                         *_mirrored(tried, "lane_change", centre),
+                        strips,
                     )
                 )
             if self.config.in_lane:
@@ -272,6 +282,7 @@ class EvasionPlannerQP:
                         windows,
                         _Evasion(side, "in_lane", centre, start.y),
                         *_mirrored(tried, "in_lane", centre),
+                        strips,
                     )
                 )
         self.candidates = tuple(tried)
@@ -312,7 +323,8 @@ class EvasionPlannerQP:
             start, seed, seed_dual = self._continue_from(mem, measured)
         windows = self._windows(start, targets)
         evasion = _Evasion(side, kind, y_end, origin)
-        cand = self._candidate(start, road, windows, evasion, seed, seed_dual)
+        strips = self._strips(start, targets)
+        cand = self._candidate(start, road, windows, evasion, seed, seed_dual, strips)
         self.candidates = (cand,)
         if cand.solution is None:
             self._memory = None
@@ -406,6 +418,41 @@ class EvasionPlannerQP:
         gain = speed * speed / (veh.wheelbase + k_us * speed * speed)
         return max(cfg.jerk_max, cfg.jerk_rate_share * veh.steering_rate_limit * gain)
 
+    def _heading_reach(self, start: _Start, side: int, mu: float) -> np.ndarray:
+        """Per sample, the heading towards `side` of the fastest lateral move the limits allow
+        from the start (a(t) <= min(a0 + j t, a_max), v_y at most v_y_max): no path heads
+        further that way."""
+        speeds = start.speeds(self.t_rel)
+        v_lim = float(np.max(self._vy_limit(speeds)))
+        a_lim = float(np.max(self._ay_limit(speeds, mu)))
+        jerk = self._jerk_limit(start.speed)
+        v0 = min(max(side * start.vy, -v_lim), v_lim)
+        a0 = min(max(side * start.ay, -a_lim), a_lim)
+        t = self.t_rel
+        ta = np.minimum(t, max(a_lim - a0, 0.0) / jerk)
+        vy = np.minimum(v0 + a0 * ta + 0.5 * jerk * ta**2 + a_lim * (t - ta), v_lim)
+        return np.arctan2(np.maximum(vy, 0.0), speeds)
+
+    def _strips(self, start: _Start, targets: tuple[Target, ...]) -> dict[int, Strip] | None:
+        """With `footprint_heading`, where each target lies along the road per sample relative
+        to A, over the ego's speed held and its planned braking (None: off)."""
+        if not self.config.footprint_heading:
+            return None
+        t = self.t_rel
+        travels = [start.speed * t]
+        if start.profile is not None:
+            travels.append(start.travel(t))
+        found = {}
+        for target in targets:
+            motion = ObstacleMotion.from_target(target)
+            tc = np.minimum(t, motion.t_stop)
+            near = motion.x + motion.vx * tc + 0.5 * motion.ax * tc**2 - motion.half_length
+            offsets = [near - (start.x + travel) for travel in travels]
+            found[target.track_id] = Strip(
+                np.minimum.reduce(offsets), np.maximum.reduce(offsets), 2.0 * motion.half_length
+            )
+        return found
+
     def _heading_max(self, speed: float) -> float:
         return math.atan2(float(self._vy_limit(speed)), speed)
 
@@ -496,14 +543,41 @@ class EvasionPlannerQP:
         evasion: _Evasion,
         seed: np.ndarray | None = None,
         seed_dual: np.ndarray | None = None,
+        strips: dict[int, Strip] | None = None,
     ) -> Candidate:
         """The evasion with `clearance` to the obstacles where the drivable area allows it, else
-        with the nominal `extra_margin` (less clearance only when that is the only way past)."""
+        with the nominal `extra_margin` (less clearance only when that is the only way past).
+        With `strips` (`footprint_heading`), each heading floor of `FLOOR_SHARES` in turn until
+        one gives a path."""
+        if strips is None:
+            return self._candidate_at(start, road, windows, evasion, seed, seed_dual)
+        cand = None
+        for share in FLOOR_SHARES:
+            floor = share * self._heading_reach(start, evasion.side, road.mu_estimate)
+            cand = self._candidate_at(start, road, windows, evasion, seed, seed_dual, strips, floor)
+            if cand.solution is not None:
+                break
+        assert cand is not None
+        return cand
+
+    def _candidate_at(
+        self,
+        start: _Start,
+        road: RoadInfo,
+        windows: tuple[HazardWindow, ...],
+        evasion: _Evasion,
+        seed: np.ndarray | None,
+        seed_dual: np.ndarray | None,
+        strips: dict[int, Strip] | None = None,
+        floor: np.ndarray | None = None,
+    ) -> Candidate:
+        """`_candidate` with one heading floor (or, without `strips`, the swept footprint)."""
         cfg = self.config
         side, kind = evasion.side, evasion.kind
-        nominal = self._corridor(start, road, windows, evasion, cfg.extra_margin)
+        geometry = (strips, floor)
+        nominal = self._corridor(start, road, windows, evasion, cfg.extra_margin, *geometry)
         if cfg.clearance > cfg.extra_margin and windows and not nominal.blocked:
-            wide = self._corridor(start, road, windows, evasion, cfg.clearance)
+            wide = self._corridor(start, road, windows, evasion, cfg.clearance, *geometry)
             if not wide.blocked:
                 aimed = _bounded_clearance(nominal, wide, kind, cfg.end_tolerance)
                 cand = self._solve(
@@ -520,8 +594,11 @@ class EvasionPlannerQP:
         windows: tuple[HazardWindow, ...],
         evasion: _Evasion,
         margin: float,
+        strips: dict[int, Strip] | None = None,
+        floor: np.ndarray | None = None,
     ) -> Corridor:
-        """The drivable area of one evasion with `margin` to the obstacles."""
+        """The drivable area of one evasion with `margin` to the obstacles (with `strips`, a
+        near one by the footprint at the headings from `floor` up)."""
         cfg = self.config
         side, kind, y_end, origin = evasion.side, evasion.kind, evasion.y_end, evasion.origin
         half_lane = 0.5 * road.lane_width
@@ -544,6 +621,8 @@ class EvasionPlannerQP:
             margin,
             target_lane,
             cfg.occupancy,
+            strips,
+            floor,
         )
 
     def _solve(
@@ -588,6 +667,13 @@ class EvasionPlannerQP:
             lower[corridor.hold, 1] = 0.0
         else:
             upper[corridor.hold, 1] = 0.0
+        if corridor.heading_floor is not None:  # over the sample's interval: here and next
+            floor = np.maximum(corridor.heading_floor, np.append(0.0, corridor.heading_floor[:-1]))
+            vy_floor = speeds * np.tan(floor)
+            if corridor.side > 0:
+                lower[:, 1] = np.maximum(lower[:, 1], vy_floor)
+            else:
+                upper[:, 1] = np.minimum(upper[:, 1], -vy_floor)
         lower[:, 2], upper[:, 2] = -a_lim, a_lim
         jerk = self._jerk_limit(start.speed)
         lower[:, 3], upper[:, 3] = -jerk, jerk
