@@ -45,7 +45,9 @@ class SteerLaw:
     """An open-loop escape: from `t0` the steering wheel goes `amplitude` (rad, signed: positive
     turns left) off its angle at the fork for `pulse` s, as far the other way for `pulse` s, then
     holds the road's heading (a proportional heading hold with time constant `heading_tau`, the
-    wheel base `wheelbase` and the steering ratio turning a heading error into a wheel angle)."""
+    wheel base `wheelbase` and the steering ratio turning a heading error into a wheel angle).
+    `brake_decel` (m/s^2) is a brake demand held throughout, through the brake system as a
+    controller's (a share of the friction for braking beside the steering)."""
 
     name: str
     t0: float
@@ -55,6 +57,7 @@ class SteerLaw:
     steering_ratio: float
     wheelbase: float
     heading_tau: float = 0.5
+    brake_decel: float = 0.0
 
     def step(self, inp: ControllerInput) -> tuple[ActuatorCommand, Diagnostics]:
         ego = inp.ego
@@ -66,4 +69,4 @@ class SteerLaw:
         else:
             v = max(math.hypot(ego.vx, ego.vy), 2.0)
             wheel = -self.steering_ratio * self.wheelbase * ego.yaw / (v * self.heading_tau)
-        return ActuatorCommand(wheel, 0.0, 0.0), _diag(self.name)
+        return ActuatorCommand(wheel, self.brake_decel, 0.0), _diag(self.name)
