@@ -49,9 +49,10 @@ def oriented_clearance(
     plan: Plan, targets: Sequence[Target], t: float, vehicle: VehicleConfig
 ) -> float:
     """`plan_clearance` between the boxes as they are turned (the `limit` profile): the largest
-    gap along the four edge normals of the two rectangles (the separating-axis test; >= 0
-    exactly when they do not overlap), not along the road's axes, where a yawed ego's
-    road-aligned bounding box covers more than the car."""
+    gap along the four edge normals of the two rectangles and the road's axes (the
+    separating-axis test; > 0 exactly when they do not overlap, never above their distance and
+    never below `plan_clearance`), where the road-aligned bounds of a yawed ego alone cover
+    more than the car."""
     keep = plan.t >= t - 1e-9
     if not targets or not keep.any():
         return math.inf
@@ -69,7 +70,8 @@ def oriented_clearance(
         dx = target.x + target.vx * dt - cx
         dy = target.y + target.vy * dt - cy
         gaps = []
-        for n in (e, f, np.broadcast_to(g, e.shape), np.broadcast_to(h, e.shape)):
+        axes = (g, h, np.array([1.0, 0.0]), np.array([0.0, 1.0]))
+        for n in (e, f, *(np.broadcast_to(a, e.shape) for a in axes)):
             reach = 0.5 * (
                 vehicle.length * np.abs(np.sum(e * n, axis=1))
                 + vehicle.width * np.abs(np.sum(f * n, axis=1))
