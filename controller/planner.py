@@ -79,9 +79,6 @@ class PlannerConfig:
     end_vy_tolerance: float = 0.05  # |v_y| at the horizon end, m/s
     end_ay_tolerance: float = 0.1  # |a_y| at the horizon end, m/s^2
     extra_margin: float = 0.05  # lateral clearance beyond eqs. (8-9), m
-    steer_dead_time: float = 0.0  # s, a plan from scratch keeps the lateral jerk 0 this long
-    # (within a sample: its bound shrunk by the share of the sample it covers): the car's
-    # reference point A answers a steering command that late (the `limit` profile; 0: at once)
     footprint_heading: bool = False  # a near obstacle bounds A by the footprint at the path's
     # headings (`controller.corridor`, heading floors `FLOOR_SHARES`), not swept over all
     # headings up to heading_max (the `limit` profile)
@@ -182,7 +179,6 @@ class _Start:
     a_now: float = 0.0  # m/s^2, the ego's present deceleration (>= 0)
     since: float = 0.0  # s since the evasion began (its braking is planned from then)
     profile: EvasionSpeed | None = None  # the planned braking; None: the speed held
-    dead: float = 0.0  # s the lateral jerk stays 0 from the start (`steer_dead_time`)
 
     def speeds(self, t: np.ndarray) -> np.ndarray:
         """The planned speed along the road at times `t` from the start."""
@@ -260,7 +256,6 @@ class EvasionPlannerQP:
         problem = self._check(start, road)
         if problem:
             return PlanResult(False, problem)
-        start = replace(start, dead=self.config.steer_dead_time)
         windows = self._windows(start, targets)
         strips = self._strips(start, targets)
         centre = self._lane_centre(start.y, road)
@@ -431,10 +426,9 @@ class EvasionPlannerQP:
         v_lim = float(np.max(self._vy_limit(speeds)))
         a_lim = float(np.max(self._ay_limit(speeds, mu)))
         jerk = self._jerk_limit(start.speed)
+        v0 = min(max(side * start.vy, -v_lim), v_lim)
         a0 = min(max(side * start.ay, -a_lim), a_lim)
-        dead = start.dead  # at a0 first (`steer_dead_time`)
-        v0 = min(max(side * start.vy, -v_lim), v_lim) + a0 * np.minimum(self.t_rel, dead)
-        t = np.maximum(self.t_rel - dead, 0.0)
+        t = self.t_rel
         ta = np.minimum(t, max(a_lim - a0, 0.0) / jerk)
         vy = np.minimum(v0 + a0 * ta + 0.5 * jerk * ta**2 + a_lim * (t - ta), v_lim)
         return np.arctan2(np.maximum(vy, 0.0), speeds)
@@ -646,7 +640,7 @@ class EvasionPlannerQP:
         if corridor.blocked:
             return Candidate(side, kind, corridor, None, corridor.blocked)
         lower, upper = self._bounds(start, corridor, mu)
-        unreachable = self._unreachable(lower, upper, math.floor(start.dead / self.config.dt))
+        unreachable = self._unreachable(lower, upper)
         if unreachable:
             return Candidate(side, kind, corridor, None, unreachable)
         if seed is None:
@@ -689,20 +683,15 @@ class EvasionPlannerQP:
         v0, a0 = float(v_lim[0]), float(a_lim[0])
         state0 = (start.y, min(max(start.vy, -v0), v0), min(max(start.ay, -a0), a0))
         lower[0, :3] = upper[0, :3] = state0
-        if start.dead > 0.0:
-            share = np.clip((self.t_rel + cfg.dt - start.dead) / cfg.dt, 0.0, 1.0)
-            lower[:, 3] *= share
-            upper[:, 3] *= share
         return lower, upper
 
-    def _unreachable(self, lower: np.ndarray, upper: np.ndarray, dead: int = 0) -> str:
-        """Why no path within the limits can reach the corridor (empty if one may); the first
-        `dead` samples at the start's lateral acceleration."""
+    def _unreachable(self, lower: np.ndarray, upper: np.ndarray) -> str:
+        """Why no path within the limits can reach the corridor (empty if one may)."""
         y0, v0, a0 = lower[0, :3]
         v_lim, a_lim = float(np.max(upper[:, 1])), float(np.max(upper[:, 2]))
         jerk = float(np.max(upper[:, 3]))
         for sign, need in ((1.0, lower[:, 0] - y0), (-1.0, y0 - upper[:, 0])):
-            reach = self._reach(sign * v0, sign * a0, v_lim, a_lim, jerk, dead)
+            reach = reach_bound(self.t_rel, sign * v0, sign * a0, v_lim, a_lim, jerk)
             late = np.flatnonzero(need > reach + 1e-9)
             if late.size:
                 k = int(late[0])
@@ -711,20 +700,6 @@ class EvasionPlannerQP:
                     f"t=+{self.t_rel[k]:.2f} s within the limits (at most {reach[k]:.2f} m)"
                 )
         return ""
-
-    def _reach(
-        self, v0: float, a0: float, v_lim: float, a_lim: float, jerk: float, dead: int
-    ) -> np.ndarray:
-        """`reach_bound` after `dead` samples at the constant lateral acceleration a0."""
-        if dead <= 0:
-            return reach_bound(self.t_rel, v0, a0, v_lim, a_lim, jerk)
-        t = self.t_rel[: dead + 1]
-        head = v0 * t + 0.5 * a0 * t * t
-        v_dead = min(v0 + a0 * t[-1], v_lim)
-        tail = head[-1] + reach_bound(
-            self.t_rel[: len(self.t_rel) - dead], v_dead, a0, v_lim, a_lim, jerk
-        )
-        return np.concatenate([head[:-1], tail])
 
     def _seed(self, start: _Start, corridor: Corridor) -> np.ndarray:
         """A jerk-limited move to where the corridor needs the ego, held, then to the end lane.
