@@ -193,3 +193,14 @@ def test_oriented_clearance_against_shapely():
             # and the turned boxes never show less than the road-aligned bounds
             assert got >= plan_clearance(plan, (target,), 0.0, VEHICLE) - 1e-9
     assert apart > 100
+
+
+@pytest.mark.req("LIM-040", "LIM-042")
+def test_only_the_limit_profile_turns_the_footprint():
+    from mil.controller_files import load_profile
+
+    limit = load_profile("limit")
+    assert limit.planner.footprint_heading and limit.decision.plan_check_oriented
+    for name in ("paper", "r152"):
+        off = load_profile(name)
+        assert not off.planner.footprint_heading and not off.decision.plan_check_oriented
