@@ -14,24 +14,18 @@ from shapely.geometry import Polygon, box
 
 from controller.hazard import EgoFootprint, strip_clearance
 from controller.plan_check import oriented_clearance, plan_clearance
-from controller.planner import EvasionPlannerQP, PlannerConfig
+from controller.planner import EvasionPlannerQP
 from controller.types import MotionClass, ObjectClass, Plan, RoadInfo, Target
 from controller.vehicle import VehicleConfig
 from mil.benchmarks.planner import ego_state
+from mil.controller_files import load_profile
 
 VEHICLE = VehicleConfig()
 # A (rear-axle midpoint) to the front and rear bumpers, and the width (the default vehicle's)
 EGO = EgoFootprint(front=3.8, rear=1.05, width=1.85)
 ROAD = RoadInfo(3.5, 1, 0, 1.0)
-# the `limit` profile's planner keys (controller/profiles/limit.toml)
-LIMIT = dict(
-    ay_share=0.9,
-    ay_cg_room=False,
-    jerk_rate_share=0.6,
-    vy_max=6.0,
-    heading_max=0.35,
-    extra_margin=0.3,
-)
+# the `limit` profile's planner
+LIMIT = load_profile("limit").planner
 
 
 def _ego_polygon(x: float, y: float, heading: float) -> Polygon:
@@ -107,7 +101,7 @@ def _stopped_car(gap: float) -> Target:
 
 
 def _plan(footprint: bool, speed: float, gap: float) -> tuple[EvasionPlannerQP, bool]:
-    config = PlannerConfig(**LIMIT, footprint_heading=footprint)
+    config = dataclasses.replace(LIMIT, footprint_heading=footprint)
     planner = EvasionPlannerQP(config, VEHICLE)
     result = planner.plan(ego_state(speed, VEHICLE), (_stopped_car(gap),), ROAD)
     return planner, result.feasible
@@ -115,7 +109,7 @@ def _plan(footprint: bool, speed: float, gap: float) -> tuple[EvasionPlannerQP, 
 
 @pytest.mark.req("LIM-041")
 def test_footprint_plan_passes_closer_and_keeps_the_margin():
-    speed, gap = 15.0, 14.5
+    speed, gap = 15.0, 17.0
     swept, feasible = _plan(False, speed, gap)
     assert not feasible  # the footprint swept over all headings asks too much this close
     planner, feasible = _plan(True, speed, gap)
@@ -138,7 +132,7 @@ def test_footprint_plan_passes_closer_and_keeps_the_margin():
         worst = min(worst, ego.distance(car))
     # the bounds hold at samples for each sample's interval; between them the lateral speed
     # may dip below its floor by a little
-    assert worst >= LIMIT["extra_margin"] - 0.03
+    assert worst >= LIMIT.extra_margin - 0.03
 
 
 def _plan_at(x: float, y: float, heading: float) -> Plan:
@@ -197,8 +191,6 @@ def test_oriented_clearance_against_shapely():
 
 @pytest.mark.req("LIM-040", "LIM-042")
 def test_only_the_limit_profile_turns_the_footprint():
-    from mil.controller_files import load_profile
-
     limit = load_profile("limit")
     assert limit.planner.footprint_heading and limit.decision.plan_check_oriented
     for name in ("paper", "r152"):
