@@ -26,6 +26,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.linalg import LinAlgError, _umath_linalg
 
 from controller.chi_square import chi_square_quantile
 from controller.types import EgoState, ObjectClass, SensedObject
@@ -165,6 +166,22 @@ def _process_noise(dt: float, psd_long: float, psd_lat: float) -> np.ndarray:
     return q
 
 
+def _slogdet(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sign and log-determinant of each matrix of the stack, numpy's LAPACK gufunc called as
+    `np.linalg.slogdet` calls it (its checks of shape and type cost more than the work)."""
+    return _umath_linalg.slogdet(s, signature="d->dd")
+
+
+def _inverse(s: np.ndarray, sign: np.ndarray) -> np.ndarray:
+    """The inverse of each matrix of the stack, as `np.linalg.inv` computes it (the same gufunc),
+    refused as it refuses a singular one: `sign` is the stack's determinant sign from
+    `_slogdet`, 0 exactly when LAPACK's LU of the matrix (the same factorization) has a zero
+    pivot."""
+    if 0.0 in sign.tolist():
+        raise LinAlgError("Singular matrix")
+    return _umath_linalg.inv(s, signature="d->d")
+
+
 class Tracker:
     """Keeps one track per object from the sensor's object lists."""
 
@@ -238,7 +255,7 @@ class Tracker:
 
     def _to_road(self, obj: SensedObject, t: float) -> _Measurement:
         values = (obj.t_measured, obj.x, obj.y, obj.vx, obj.vy, obj.length, obj.width, obj.heading)
-        if not all(math.isfinite(v) for v in values):
+        if not all(map(math.isfinite, values)):
             raise ValueError(f"tracking: object {obj.id} has a non-finite field: {obj}")
         if obj.t_measured > t + 1e-9:
             raise ValueError(
@@ -396,14 +413,15 @@ class Tracker:
         """Kalman update of both models, then the IMM weights from their likelihoods."""
         states, covs, (w0, w1) = self._predicted_models(track, meas.obj.t_measured)
         hp, nu, s = self._innovations(states, covs, meas)
-        s_inv = np.linalg.inv(s)
+        sign, logdet = _slogdet(s)
+        s_inv = _inverse(s, sign)
         ph_t = hp.transpose(0, 2, 1)  # P H^T, as P is symmetric
         s_inv_nu = s_inv @ nu[..., None]
         covs = covs - ph_t @ s_inv @ hp
         track.states = states + (ph_t @ s_inv_nu)[..., 0]
         track.covs = 0.5 * (covs + covs.transpose(0, 2, 1))
         (d2_0, d2_1) = (nu[:, None, :] @ s_inv_nu)[:, 0, 0].tolist()
-        (logdet0, logdet1) = np.linalg.slogdet(s)[1].tolist()
+        (logdet0, logdet1) = logdet.tolist()
         post0 = math.log(w0) - 0.5 * (d2_0 + logdet0)
         post1 = math.log(w1) - 0.5 * (d2_1 + logdet1)
         top = max(post0, post1)
