@@ -149,9 +149,13 @@ _CHECKSUM_AT, _BODY_AT = 56, 64
 
 
 def fnv1a(data: bytes) -> int:
-    """64-bit FNV-1a, the checksum of the FMU's serialized states."""
+    """64-bit FNV-1a over the 8-byte words of `data` (native byte order, the last len % 8 bytes
+    one by one), the checksum of the FMU's serialized states (fmu_src/README.md)."""
     h = 14695981039346656037
-    for b in data:
+    whole = len(data) - len(data) % 8
+    for word in struct.unpack(f"={whole // 8}Q", data[:whole]):
+        h = ((h ^ word) * 1099511628211) & 0xFFFFFFFFFFFFFFFF
+    for b in data[whole:]:
         h = ((h ^ b) * 1099511628211) & 0xFFFFFFFFFFFFFFFF
     return h
 

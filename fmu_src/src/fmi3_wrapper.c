@@ -64,7 +64,7 @@ typedef struct {
     char magic[8];
     char guid[40];
     unsigned long long size;
-    unsigned long long checksum; /* FNV-1a of the snapshot bytes that follow */
+    unsigned long long checksum; /* fnv1a (by words) of the snapshot bytes that follow */
 } SerialHeader;
 
 static const double MAX_INTERNAL_STEPS_PER_CALL = 1e6;
@@ -777,9 +777,18 @@ fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference 
 
 /* ---- FMU state ---- */
 
+/* 64-bit FNV-1a taken over the bytes' 8-byte words (native byte order; the last n % 8 bytes
+ * one by one): an eighth of the byte-wise multiplications on a state of 68 kB, and still any
+ * change confined to one word changes the result (xor and the odd multiplier are bijective). */
 static unsigned long long fnv1a(const unsigned char *bytes, size_t n) {
     unsigned long long h = 14695981039346656037ull;
-    for (size_t i = 0; i < n; ++i) {
+    size_t i = 0;
+    for (; i + 8 <= n; i += 8) {
+        unsigned long long word;
+        memcpy(&word, bytes + i, sizeof word);
+        h = (h ^ word) * 1099511628211ull;
+    }
+    for (; i < n; ++i) {
         h = (h ^ bytes[i]) * 1099511628211ull;
     }
     return h;
