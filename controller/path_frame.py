@@ -82,6 +82,8 @@ class PathFrame:
         self._dx = _steps(self._x)
         self._dy = _steps(self._y)
         self._seg_len2 = self._dx**2 + self._dy**2
+        self._x0, self._y0 = self._x[:-1], self._y[:-1]
+        self._work = tuple(np.empty(self._dx.size) for _ in range(4))
         self._s = np.concatenate(([0.0], np.cumsum(np.sqrt(self._seg_len2)))) - _EXTENSION
         # beyond the plan's ends the curvature is zero
         self._s_inner = self._s.copy()
@@ -90,19 +92,31 @@ class PathFrame:
 
     def project(self, x: float, y: float) -> PathPoint:
         """The nearest point of the path to (x, y)."""
-        px = x - self._x[:-1]
-        py = y - self._y[:-1]
-        t = np.clip((px * self._dx + py * self._dy) / self._seg_len2, 0.0, 1.0)
+        # ufuncs into buffers kept per frame: np.clip and fresh arrays cost more than the work
+        px, py, t, e = self._work
+        np.subtract(x, self._x0, out=px)
+        np.subtract(y, self._y0, out=py)
+        np.multiply(px, self._dx, out=t)
+        np.multiply(py, self._dy, out=e)
+        np.add(t, e, out=t)
+        np.divide(t, self._seg_len2, out=t)
+        np.maximum(0.0, t, out=t)  # in this order it keeps -0.0 as np.clip does
+        np.minimum(t, 1.0, out=t)
         ex = px - t * self._dx
         ey = py - t * self._dy
-        i = int(np.argmin(ex * ex + ey * ey))
+        np.multiply(ex, ex, out=e)
+        np.multiply(ey, ey, out=ey)
+        np.add(e, ey, out=e)
+        i = int(e.argmin())
         ti = float(t[i])
-        seg_len = float(np.sqrt(self._seg_len2[i]))
-        cross = (self._dx[i] * py[i] - self._dy[i] * px[i]) / seg_len
-        s = float(self._s[i] + ti * seg_len)
-        heading = float(self._tangent[i] + ti * (self._tangent[i + 1] - self._tangent[i]))
+        seg_len = math.sqrt(self._seg_len2[i])
+        dx, dy = float(self._dx[i]), float(self._dy[i])
+        cross = (dx * float(py[i]) - dy * float(px[i])) / seg_len
+        s = float(self._s[i]) + ti * seg_len
+        t0, t1 = float(self._tangent[i]), float(self._tangent[i + 1])
+        heading = t0 + ti * (t1 - t0)
         return PathPoint(
-            s=s, lateral_error=float(cross), heading=heading, curvature=float(self.curvature(s))
+            s=s, lateral_error=cross, heading=heading, curvature=float(self.curvature(s))
         )
 
     def curvature(self, s: np.ndarray | float) -> np.ndarray:

@@ -78,6 +78,77 @@ def distance(a: Sequence[Point], b: Sequence[Point]) -> float:
     return min(min(_point_box(p, fb) for p in a), min(_point_box(p, fa) for p in b))
 
 
+def _nearest_corner(q: tuple[float, ...], frame: BoxFrame) -> float:
+    """`min(_point_box(p, frame) for p in corners)` of flattened corners, with the same
+    arithmetic per corner and the same order of comparison."""
+    cx, cy, ux, uy, lu, vx, vy, lv = frame
+    half_u, half_v = 0.5 * lu, 0.5 * lv
+    best = math.inf
+    for j in (0, 2, 4, 6):
+        dx, dy = q[j] - cx, q[j + 1] - cy
+        u = (dx * ux + dy * uy) / lu if lu > 0.0 else math.hypot(dx, dy)
+        v = (dx * vx + dy * vy) / lv if lv > 0.0 else 0.0
+        d = math.hypot(max(abs(u) - half_u, 0.0), max(abs(v) - half_v, 0.0))
+        if j == 0 or d < best:
+            best = d
+    return best
+
+
+def _separated(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
+    """`_separated_on_axes` of two corner lists flattened to (x0, y0, .., x3, y3)."""
+    ax0, ay0, ax1, ay1, ax2, ay2, ax3, ay3 = a
+    bx0, by0, bx1, by1, bx2, by2, bx3, by3 = b
+    for x0, y0, x1, y1 in ((ax0, ay0, ax1, ay1), (ax1, ay1, ax2, ay2)):
+        nx, ny = y0 - y1, x1 - x0
+        pa0, pa1 = nx * ax0 + ny * ay0, nx * ax1 + ny * ay1
+        pa2, pa3 = nx * ax2 + ny * ay2, nx * ax3 + ny * ay3
+        pb0, pb1 = nx * bx0 + ny * by0, nx * bx1 + ny * by1
+        pb2, pb3 = nx * bx2 + ny * by2, nx * bx3 + ny * by3
+        if max(pa0, pa1, pa2, pa3) < min(pb0, pb1, pb2, pb3) or max(pb0, pb1, pb2, pb3) < min(
+            pa0, pa1, pa2, pa3
+        ):
+            return True
+    return False
+
+
+def _flat_corners(
+    cx: float, cy: float, yaw: float, length: float, width: float
+) -> tuple[float, ...]:
+    """`corners` flattened to (x0, y0, .., x3, y3), with the same arithmetic."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    hl, hw = 0.5 * length, 0.5 * width
+    return (
+        cx + c * hl - s * hw,
+        cy + s * hl + c * hw,
+        cx + c * -hl - s * hw,
+        cy + s * -hl + c * hw,
+        cx + c * -hl - s * -hw,
+        cy + s * -hl + c * -hw,
+        cx + c * hl - s * -hw,
+        cy + s * hl + c * -hw,
+    )
+
+
+def _flat_frame(q: tuple[float, ...]) -> BoxFrame:
+    """`_box_frame` of flattened corners."""
+    x0, y0, x1, y1, x2, y2, x3, y3 = q
+    ux, uy = x0 - x1, y0 - y1
+    vx, vy = x0 - x3, y0 - y3
+    return 0.5 * (x0 + x2), 0.5 * (y0 + y2), ux, uy, math.hypot(ux, uy), vx, vy, math.hypot(vx, vy)
+
+
+def rect_distance(
+    a: tuple[float, float, float, float, float], b: tuple[float, float, float, float, float]
+) -> float:
+    """`distance(corners(*a), corners(*b))` of two rectangles given as (cx, cy, yaw, length,
+    width), bit for bit, without the corner lists and generators (the monitor's inner loop)."""
+    qa, qb = _flat_corners(*a), _flat_corners(*b)
+    if not (_separated(qa, qb) or _separated(qb, qa)):
+        return 0.0
+    fa, fb = _flat_frame(qa), _flat_frame(qb)
+    return min(_nearest_corner(qa, fb), _nearest_corner(qb, fa))
+
+
 @dataclass(frozen=True)
 class EgoSample:
     """The ego's footprint centre, yaw and velocity over ground (road frame) at one instant."""
@@ -120,12 +191,15 @@ class CollisionMonitor:
         lower = math.hypot(x - st.x, y - st.y) - self._ego_r - self._r[i]
         if lower > 0.0 and (lower >= self.min_distance or not self.track_distance):
             return lower, False
-        ego = corners(x, y, yaw, self.ego_length, self.ego_width)
-        act = corners(st.x, st.y, st.heading, spec.length, spec.width)
         if not self.track_distance:
+            ego = corners(x, y, yaw, self.ego_length, self.ego_width)
+            act = corners(st.x, st.y, st.heading, spec.length, spec.width)
             gap = _box_gap(ego, act)
             return (gap, False) if gap > 0.0 else (0.0, intersect(ego, act))
-        d = distance(ego, act)
+        d = rect_distance(
+            (x, y, yaw, self.ego_length, self.ego_width),
+            (st.x, st.y, st.heading, spec.length, spec.width),
+        )
         return d, d == 0.0
 
     def check(self, e0: EgoSample, e1: EgoSample, states: Sequence[ActorState]) -> Contact | None:

@@ -7,7 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from controller.path_frame import PathFrame
 from controller.tracking import _inverse, _slogdet
+from controller.types import Plan
 
 
 def _spd_stacks(seed: int, m: int, count: int) -> list[np.ndarray]:
@@ -39,3 +41,47 @@ def test_tracker_inverse_refuses_a_singular_matrix_as_numpy_does() -> None:
         np.linalg.inv(s)
     with pytest.raises(np.linalg.LinAlgError, match="Singular matrix"):
         _inverse(s, _slogdet(s)[0])
+
+
+def _projection_as_before(frame: PathFrame, x: float, y: float) -> tuple[float, ...]:
+    """PathFrame.project as it was written before issue 18's third pass (fresh arrays, np.clip,
+    numpy scalars): the general formula the buffered one must reproduce bit for bit."""
+    px = x - frame._x[:-1]
+    py = y - frame._y[:-1]
+    t = np.clip((px * frame._dx + py * frame._dy) / frame._seg_len2, 0.0, 1.0)
+    ex = px - t * frame._dx
+    ey = py - t * frame._dy
+    i = int(np.argmin(ex * ex + ey * ey))
+    ti = float(t[i])
+    seg_len = float(np.sqrt(frame._seg_len2[i]))
+    cross = (frame._dx[i] * py[i] - frame._dy[i] * px[i]) / seg_len
+    s = float(frame._s[i] + ti * seg_len)
+    heading = float(frame._tangent[i] + ti * (frame._tangent[i + 1] - frame._tangent[i]))
+    return s, float(cross), heading, float(frame.curvature(s))
+
+
+def _plans() -> list[Plan]:
+    """Coarse lane changes (resampled by the spline), fine ones (used as they are) and straight
+    lines along x exactly (tangent 0.0, points on the line: the signed zeros)."""
+    plans = []
+    for dt, v, offset in ((0.1, 25.0, 3.5), (0.1, 8.0, -2.0), (0.005, 20.0, 1.5), (0.1, 15.0, 0.0)):
+        t = np.arange(0.0, 3.0 + dt / 2, dt)
+        y = offset * (1.0 - np.cos(np.pi * np.clip(t / 2.5, 0.0, 1.0))) / 2.0
+        zeros = np.zeros_like(t)
+        plans.append(Plan(t, v * t, y, zeros, zeros, zeros, zeros, 1, zeros, zeros))
+    return plans
+
+
+@pytest.mark.req("PRP-021")
+def test_path_projection_equals_the_general_formula_bit_for_bit() -> None:
+    rng = np.random.default_rng(21)
+    for plan in _plans():
+        frame = PathFrame(plan)
+        xs = np.concatenate((rng.uniform(-20.0, 100.0, 400), plan.x, [-0.0, 0.0]))
+        ys = np.concatenate((rng.uniform(-5.0, 5.0, 400), plan.y, [-0.0, 0.0]))
+        for x, y in zip(xs.tolist(), ys.tolist(), strict=True):
+            now = frame.project(x, y)
+            got = (now.s, now.lateral_error, now.heading, now.curvature)
+            expected = _projection_as_before(frame, x, y)
+            assert np.array_equal(np.array(got), np.array(expected)), (x, y, got, expected)
+            assert np.array_equal(np.signbit(got), np.signbit(expected)), (x, y, got, expected)
