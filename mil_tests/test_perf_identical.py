@@ -10,6 +10,7 @@ import pytest
 from controller.path_frame import PathFrame
 from controller.tracking import _inverse, _slogdet
 from controller.types import Plan
+from mil.collision import corners, distance, rect_distance
 
 
 def _spd_stacks(seed: int, m: int, count: int) -> list[np.ndarray]:
@@ -85,3 +86,24 @@ def test_path_projection_equals_the_general_formula_bit_for_bit() -> None:
             expected = _projection_as_before(frame, x, y)
             assert np.array_equal(np.array(got), np.array(expected)), (x, y, got, expected)
             assert np.array_equal(np.signbit(got), np.signbit(expected)), (x, y, got, expected)
+
+
+@pytest.mark.req("PRP-022")
+def test_rectangle_distance_equals_the_corner_list_distance_bit_for_bit() -> None:
+    rng = np.random.default_rng(22)
+    overlapping = far = 0
+    for _ in range(20000):
+        scale = rng.choice([1.0, 1e3, 1e6, 1e20])
+        a = (rng.uniform(-5, 5) * scale, rng.uniform(-5, 5), rng.uniform(-4, 4))
+        a += (rng.uniform(0.3, 6), rng.uniform(0.3, 3))
+        heading = rng.choice([0.0, np.pi / 2, rng.uniform(-4, 4)])
+        b = (a[0] + rng.uniform(-12, 12), a[1] + rng.uniform(-6, 6), heading)
+        b += (rng.uniform(0.3, 6), rng.uniform(0.3, 3))
+        a, b = tuple(map(float, a)), tuple(map(float, b))
+        expected = distance(corners(*a), corners(*b))
+        assert rect_distance(a, b) == expected and np.signbit(rect_distance(a, b)) == np.signbit(
+            expected
+        ), (a, b)
+        overlapping += expected == 0.0
+        far += scale == 1e20
+    assert overlapping > 1000 and far > 1000  # both branches and the degenerate frame were met
