@@ -8,9 +8,11 @@ speed is the norm of the relative velocity over ground at the first contact.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from models.actors import ActorSpec, ActorState, propagate
 
@@ -182,7 +184,14 @@ class CollisionMonitor:
         # False: only contacts count (what-if probes); min_distance is then a lower bound
         self.track_distance = True
         self._ego_r = 0.5 * math.hypot(ego_length, ego_width)
-        self._r = [0.5 * math.hypot(a.length, a.width) for a in self.actors]
+        self._r = tuple(0.5 * math.hypot(a.length, a.width) for a in self.actors)
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> CollisionMonitor:
+        """An independent monitor in the same state (a bench fork): every attribute is
+        immutable (numbers, tuples, frozen specs and contact), so a shallow copy is one."""
+        twin = copy.copy(self)
+        memo[id(self)] = twin
+        return twin
 
     def _sample(self, x: float, y: float, yaw: float, i: int, st: ActorState) -> tuple[float, bool]:
         """Clearance to actor i and whether the footprints touch, with the ego's footprint

@@ -4,6 +4,10 @@ not reach, such as a singular matrix)."""
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+import enum
+
 import numpy as np
 import pytest
 
@@ -11,6 +15,7 @@ from controller.path_frame import PathFrame
 from controller.tracking import _inverse, _slogdet
 from controller.types import Plan
 from mil.collision import corners, distance, rect_distance
+from models.actors import Actor
 
 
 def _spd_stacks(seed: int, m: int, count: int) -> list[np.ndarray]:
@@ -107,3 +112,73 @@ def test_rectangle_distance_equals_the_corner_list_distance_bit_for_bit() -> Non
         overlapping += expected == 0.0
         far += scale == 1e20
     assert overlapping > 1000 and far > 1000  # both branches and the degenerate frame were met
+
+
+def _immutable(value: object) -> bool:
+    """Whether `value` cannot change: a number, string, None, enum member, class, or a tuple,
+    frozenset or frozen dataclass of such values."""
+    if value is None or isinstance(value, bool | int | float | str | type | enum.Enum):
+        return True
+    if isinstance(value, tuple | frozenset):
+        return all(_immutable(v) for v in value)
+    if dataclasses.is_dataclass(value):
+        frozen = type(value).__dataclass_params__.frozen  # type: ignore[attr-defined]
+        fields = dataclasses.fields(value)
+        return frozen and all(_immutable(getattr(value, f.name)) for f in fields)
+    return False
+
+
+def _check_actor_copy(actor: Actor, twin: Actor) -> None:
+    """The fork's actor: attributes equal to the original's and no mutable container shared;
+    the original's attributes are immutable or containers (one level) of immutable items."""
+    assert type(twin) is Actor and twin is not actor
+    assert twin.__dict__.keys() == actor.__dict__.keys()
+    for name, value in actor.__dict__.items():
+        copied = twin.__dict__[name]
+        if name == "_ghosts":
+            assert copied.keys() == value.keys()
+            for key, ghost in value.items():
+                _check_actor_copy(ghost, copied[key])
+        elif name == "_claims":
+            assert copied == value and copied is not value
+            assert all(
+                copied[i] is not parts and _immutable(frozenset(parts))
+                for i, parts in value.items()
+            )
+        elif isinstance(value, list | set | dict):
+            items = list(value.items()) if isinstance(value, dict) else list(value)
+            assert _immutable(tuple(items)), (name, value)
+            assert copied == value and copied is not value, name
+        else:
+            assert _immutable(value), (name, value)
+            assert copied is value, name
+
+
+@pytest.mark.req("PRP-023")
+def test_a_forks_actors_sensor_and_monitor_are_independent_equal_copies() -> None:
+    from mil.campaign.spec import load_campaign
+    from mil.loop import Loop
+    from mil.runner import make_controller, start_plant
+    from mil.scenario import load_scenario
+    from models.plant import PlantInputs
+
+    cases = load_campaign("traffic").cases()
+    first_of_family = list({c.sweep: c for c in reversed(cases)}.values())[:6]
+    scenarios = [load_scenario("oncoming")] + [
+        load_scenario(c.scenario, overrides=c.overrides) for c in first_of_family
+    ]
+    for scenario in scenarios:
+        plant, geometry = start_plant(scenario)
+        loop = Loop(scenario, plant, PlantInputs, make_controller("paper"), geometry)
+        for until in (1, 120, 240):
+            loop.run(until_k=until)
+            actors, sensor, _, monitor = loop.fork().world
+            for actor, twin in zip(loop.actors, actors, strict=True):
+                _check_actor_copy(actor, twin)
+            assert monitor is not loop.monitor and monitor.__dict__ == loop.monitor.__dict__
+            assert all(_immutable(v) for v in loop.monitor.__dict__.values())
+            # the sensor's copy draws what the original draws next, without disturbing it
+            reference = copy.deepcopy(loop.sensor._generator()).standard_normal(8)
+            assert np.array_equal(sensor._generator().standard_normal(8), reference)
+            assert np.array_equal(loop.sensor._generator().standard_normal(8), reference)
+        plant.close()

@@ -19,6 +19,7 @@ headway, time to collision, distance to a point), be strict, delayed or edge-tri
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, replace
 from typing import Any
@@ -727,6 +728,22 @@ class Actor:
         self._ego_last: dict[float, tuple[float, float]] = {}
         self._rest = any(x.ego_standstill is not None for x in leaves)
         self._ego_rest_since: float | None = None
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> Actor:
+        """An independent actor in the same state (a bench fork), without the generic deep
+        copy's walk: its attributes are immutable (frozen specs, states and events, numbers)
+        or containers of immutable items, copied one level, except `_claims` (sets in a dict)
+        and the watched actors' ghosts (actors)."""
+        twin = Actor.__new__(Actor)
+        memo[id(self)] = twin
+        attributes = self.__dict__.copy()
+        for name, value in attributes.items():
+            if isinstance(value, list | dict | set):
+                attributes[name] = value.copy()
+        attributes["_claims"] = {i: set(parts) for i, parts in self._claims.items()}
+        attributes["_ghosts"] = {n: copy.deepcopy(g, memo) for n, g in self._ghosts.items()}
+        twin.__dict__ = attributes
+        return twin
 
     @property
     def is_free(self) -> bool:

@@ -16,6 +16,7 @@ import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -61,7 +62,10 @@ class Detection:
 class Sensor:
     def __init__(self, spec: SensorSpec) -> None:
         self.spec = spec
-        self._rng = np.random.default_rng(spec.seed)
+        self._rng: np.random.Generator | None = np.random.default_rng(spec.seed)
+        # a fork's copy keeps the generator's kind and state and builds it on first use: most
+        # forks (the run's checkpoints) are never resumed, and a bit generator costs ~50 us
+        self._rng_copy: tuple[type, dict[str, Any]] | None = None
         self._queue: deque[tuple[float, tuple[Detection, ...]]] = deque()
         self._delivered: tuple[Detection, ...] = ()
 
@@ -70,13 +74,25 @@ class Sensor:
         copied (a third of a generic deep copy's time), the frames shared (immutable)."""
         twin = Sensor.__new__(Sensor)
         twin.spec = self.spec
-        bits = type(self._rng.bit_generator)()
-        bits.state = self._rng.bit_generator.state
-        twin._rng = np.random.Generator(bits)
+        twin._rng = None
+        if self._rng is None:
+            twin._rng_copy = self._rng_copy
+        else:
+            bits = self._rng.bit_generator
+            twin._rng_copy = (type(bits), bits.state)
         twin._queue = deque(self._queue)
         twin._delivered = self._delivered
         memo[id(self)] = twin
         return twin
+
+    def _generator(self) -> np.random.Generator:
+        """The random generator, built from the copied state on a fork's first use."""
+        if self._rng is None:
+            kind, state = self._rng_copy
+            bits = kind()
+            bits.state = state
+            self._rng, self._rng_copy = np.random.Generator(bits), None
+        return self._rng
 
     def _in_view(self, rx: float, ry: float) -> bool:
         if math.hypot(rx, ry) > self.spec.range:
@@ -86,8 +102,9 @@ class Sensor:
     def _frame(self, t: float, pose: EgoPose, actors: Sequence[Actor]) -> tuple[Detection, ...]:
         spec = self.spec
         # drawn as arrays (the generator's order), read as Python floats (cheaper per element)
-        noise = self._rng.standard_normal((len(actors), 4)).tolist()
-        lost = (self._rng.random(len(actors)) < spec.dropout).tolist()
+        rng = self._generator()
+        noise = rng.standard_normal((len(actors), 4)).tolist()
+        lost = (rng.random(len(actors)) < spec.dropout).tolist()
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         out = []
         for i, actor in enumerate(actors):
