@@ -441,40 +441,40 @@ class Loop:
         mu_f = road.mu_at(ego.x + geometry.lf * c)
         mu_r = road.mu_at(ego.x - geometry.lr * c)
         self.recorder.record(
-            {
-                "t": t,
-                "x": ego.x,
-                "y": ego.y,
-                "yaw": ego.yaw,
-                "vx": ego.vx,
-                "vy": ego.vy,
-                "yaw_rate": ego.yaw_rate,
-                "ax": ego.ax,
-                "ay": ego.ay,
-                "road_wheel_angle": ego.road_wheel_angle,
-                "steering_wheel_angle": ego.steering_wheel_angle,
-                "side_slip": out.side_slip,
-                "x_front": x_front,
-                "mu": mu_f,
-                "cmd_steering_wheel_angle": cmd.steering_wheel_angle,
-                "cmd_brake_decel": cmd.brake_decel,
-                "cmd_drive_torque": cmd.drive_torque,
-                "brake_decel": brake,
-                "drive_torque": torque,
-                "driver_steer_torque": action.steer_torque,
-                "driver_brake_pedal": action.brake_pedal,
-                "mode": float(MODE_CODES[diag.mode]),
-                "a_target": diag.a_target,
-                "target_id": _nan(diag.target_id),
-                "gap": _nan(diag.gap),
-                "L_w": _nan(diag.L_w),
-                "L_b": _nan(diag.L_b),
-                "L_s": _nan(diag.L_s),
-                "ttc_inv": _nan(diag.ttc_inv),
-                "lateral_error": diag.lateral_error,
-                "heading_error": diag.heading_error,
-                "n_objects": float(self._n_objects),
-            },
+            (  # EGO_CHANNELS, in order
+                t,
+                ego.x,
+                ego.y,
+                ego.yaw,
+                ego.vx,
+                ego.vy,
+                ego.yaw_rate,
+                ego.ax,
+                ego.ay,
+                ego.road_wheel_angle,
+                ego.steering_wheel_angle,
+                out.side_slip,
+                x_front,
+                mu_f,  # mu
+                cmd.steering_wheel_angle,  # cmd_steering_wheel_angle
+                cmd.brake_decel,  # cmd_brake_decel
+                cmd.drive_torque,  # cmd_drive_torque
+                brake,  # brake_decel
+                torque,  # drive_torque
+                action.steer_torque,  # driver_steer_torque
+                action.brake_pedal,  # driver_brake_pedal
+                float(MODE_CODES[diag.mode]),  # mode
+                diag.a_target,
+                _nan(diag.target_id),
+                _nan(diag.gap),
+                _nan(diag.L_w),
+                _nan(diag.L_b),
+                _nan(diag.L_s),
+                _nan(diag.ttc_inv),
+                diag.lateral_error,
+                diag.heading_error,
+                float(self._n_objects),  # n_objects
+            ),
             out,
             self.actors,
             gaps,
@@ -520,17 +520,19 @@ class Recorder:
 
     def record(
         self,
-        ego: dict[str, float],
+        ego: tuple[float, ...],
         out: Any,
         actors: list[Actor],
         gaps: list[float],
         detected: set[int],
     ) -> None:
-        """One sample: `ego` holds every EGO_CHANNELS value by name."""
+        """One sample: `ego` holds the EGO_CHANNELS values in their order (a tuple, not a dict
+        by name: this runs every step)."""
         if len(ego) != len(self._ego_names):
-            missing = set(self._ego_names) ^ set(ego)
-            raise ValueError(f"ego sample does not match EGO_CHANNELS: {sorted(missing)}")
-        row = [ego[n] for n in self._ego_names]
+            raise ValueError(
+                f"ego sample has {len(ego)} values, EGO_CHANNELS {len(self._ego_names)}"
+            )
+        row = list(ego)
         for attr, per_wheel in self._extra:
             v = getattr(out, attr)
             if per_wheel:
