@@ -39,6 +39,7 @@ def braking_min_gap(
     decel: float,
     timing: BrakeTiming,
     lateral: tuple[float, float] | None = None,
+    *,
     pending: Callable[[np.ndarray], np.ndarray] | None = None,
     resistance: tuple[float, float] | None = None,
 ) -> float:

@@ -316,7 +316,12 @@ def assess_risk(
         if elapsed is not None:
             timing = replace(timing, elapsed=elapsed(decel))
         return min(
-            (braking_min_gap(t, v, a0, decel, timing, lateral, pending, resist) for t in threats),
+            (
+                braking_min_gap(
+                    t, v, a0, decel, timing, lateral, pending=pending, resistance=resist
+                )
+                for t in threats
+            ),
             default=math.inf,
         )
 

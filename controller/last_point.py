@@ -100,7 +100,9 @@ def last_point(
     resist = resistance if cfg.full_brake_share > 0.0 else None
     gap = min(
         (
-            braking_min_gap(advanced(t, v_ego, dt), v_then, a_ego, decel, timing, lat, resist)
+            braking_min_gap(
+                advanced(t, v_ego, dt), v_then, a_ego, decel, timing, lat, resistance=resist
+            )
             for t in in_lane
         ),
         default=float("inf"),

@@ -32,7 +32,9 @@ def _stopped_car(gap: float) -> Target:
 def _predicted_stop(v: float, mu: float, cfg: DecisionConfig, resistance) -> float:
     """The stopping distance the controller predicts for full braking from v (m)."""
     decel, timing = full_braking(mu, cfg)
-    return FAR - braking_min_gap(_stopped_car(FAR), v, 0.0, decel, timing, None, resistance)
+    return FAR - braking_min_gap(
+        _stopped_car(FAR), v, 0.0, decel, timing, None, resistance=resistance
+    )
 
 
 @pytest.mark.req("LIM-020")

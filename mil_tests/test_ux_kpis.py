@@ -91,8 +91,11 @@ def test_real_runs_report_the_fixed_kpis(fmu_path) -> None:  # noqa: ANN001
     assert brake["warning_lead_time"] == 0.0  # braking started unwarned (was null)
     steer = run_scenario(load_scenario("stationary-high"), fmu_path=fmu_path, plots=False).kpis
     assert steer["maneuver"] == "steer" and steer["warning_lead_time"] == 0.0
-    # no braking: the longitudinal acceleration is drag compensation only (was 0.153 at t = 0)
-    assert steer["max_abs_ax"] < 0.1 and steer["max_decel"] < 0.1
+    # a steering run without braking (the stationary evasion brakes since issue 14, TRF-031):
+    # the longitudinal acceleration is drag compensation only (was 0.153 at t = 0)
+    calm = run_scenario(load_scenario("oncoming"), fmu_path=fmu_path, plots=False).kpis
+    assert calm["maneuver"] == "steer"
+    assert calm["max_abs_ax"] < 0.1 and calm["max_decel"] < 0.1
     # the issue's run: tracking its replans to 0.03 m, its path ends 1.3 m from its first plan
     fcb = run_scenario(load_scenario("front-car-brake-high"), fmu_path=fmu_path, plots=False).kpis
     assert fcb["max_lateral_error"] < 0.1 and fcb["max_lateral_error_first_plan"] > 1.0
