@@ -24,11 +24,13 @@ from controller.types import (
     EgoState,
     LateralOutput,
     Mode,
+    MotionClass,
     ObjectClass,
     Plan,
     PlanResult,
     RoadInfo,
     SensedObject,
+    Target,
 )
 from controller.vehicle import VehicleConfig
 
@@ -36,6 +38,15 @@ VEHICLE = VehicleConfig()
 CFG = DecisionConfig()
 ROAD = RoadInfo(lane_width=3.5, lanes_left=1, lanes_right=0, mu_estimate=1.0)
 DT = 0.01
+
+
+def stopped_car(gap: float, ahead: float = 2.25) -> Target:
+    """A stopped 4.5 x 1.9 m car in the ego lane, its near face `gap` ahead; its centre at
+    gap + `ahead` in the frame the caller measures x in (half its length: from the bumper)."""
+    return Target(
+        1, gap + ahead, 0.0, 0.0, 0.0, 0.0, 0.0, 4.5, 1.9, 0.0, ObjectClass.CAR,
+        MotionClass.STATIONARY, gap,
+    )  # fmt: skip
 
 
 def lane_change(ego: EgoState, y_end: float, duration: float = 3.0) -> Plan:

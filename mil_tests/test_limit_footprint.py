@@ -9,13 +9,14 @@ import math
 
 import numpy as np
 import pytest
+from controller_fakes import stopped_car
 from shapely import affinity
 from shapely.geometry import Polygon, box
 
 from controller.hazard import EgoFootprint, strip_clearance
 from controller.plan_check import oriented_clearance, plan_clearance
 from controller.planner import EvasionPlannerQP
-from controller.types import MotionClass, ObjectClass, Plan, RoadInfo, Target
+from controller.types import Plan, RoadInfo
 from controller.vehicle import VehicleConfig
 from mil.benchmarks.planner import ego_state
 from mil.controller_files import load_profile
@@ -82,28 +83,10 @@ def test_strip_clearance_against_shapely():
     assert checked > 200
 
 
-def _stopped_car(gap: float) -> Target:
-    return Target(
-        1,
-        gap + 2.25,
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-        4.5,
-        1.9,
-        0.0,
-        ObjectClass.CAR,
-        MotionClass.STATIONARY,
-        gap,
-    )
-
-
 def _plan(footprint: bool, speed: float, gap: float) -> tuple[EvasionPlannerQP, bool]:
     config = dataclasses.replace(LIMIT, footprint_heading=footprint)
     planner = EvasionPlannerQP(config, VEHICLE)
-    result = planner.plan(ego_state(speed, VEHICLE), (_stopped_car(gap),), ROAD)
+    result = planner.plan(ego_state(speed, VEHICLE), (stopped_car(gap),), ROAD)
     return planner, result.feasible
 
 
@@ -160,7 +143,7 @@ def test_oriented_clearance_against_shapely():
     for _ in range(300):
         x, y = float(rng.uniform(-7.0, 7.0)), float(rng.uniform(-3.0, 3.0))
         heading = float(rng.uniform(-0.5, 0.5))
-        target = dataclasses.replace(_stopped_car(5.0), heading=float(rng.uniform(-0.3, 0.3)))
+        target = dataclasses.replace(stopped_car(5.0), heading=float(rng.uniform(-0.3, 0.3)))
         plan = _plan_at(x, y, heading)
         got = oriented_clearance(plan, (target,), 0.0, VEHICLE)
         ego = affinity.rotate(

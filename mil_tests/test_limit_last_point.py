@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from controller_fakes import stopped_car
 
 from common.constants import G
 from controller.decision import DecisionConfig, RiskLevel, assess_risk
@@ -27,11 +28,7 @@ def _ego() -> EgoState:
     return EgoState(0.0, 0.0, 0.0, 0.0, V, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
-def _stopped_car(gap: float) -> Target:
-    return Target(
-        1, gap + 4.45, 0.0, 0.0, 0.0, 0.0, 0.0, 4.5, 1.9, 0.0, ObjectClass.CAR,
-        MotionClass.STATIONARY, gap,
-    )  # fmt: skip
+AHEAD = 4.45  # m, centre beyond the near face here: half the car plus the ego CG to bumper 2.2
 
 
 class _Planner:
@@ -55,7 +52,7 @@ def _need() -> float:
 @pytest.mark.req("LIM-004")
 def test_braking_that_can_wait_neither_asks_the_planner_nor_acts() -> None:
     planner = _Planner(False)
-    target = _stopped_car(_need() + 0.3)  # 0.3 m beyond the last point to brake
+    target = stopped_car(_need() + 0.3, AHEAD)  # 0.3 m beyond the last point to brake
     now = assess_risk([target], V, MU, CFG, 0.0, LATERAL).limit_gap
     point = last_point([target], _ego(), V, MU, CFG, 0.0, LATERAL, now, planner)
     assert planner.asked == [] and not point.act_now
@@ -71,7 +68,7 @@ def test_just_past_the_last_point_to_brake_it_brakes_without_asking_the_planner(
     # braking is preferred where it avoids (issue 14; R152 asks for braking): 0.3 m inside the
     # last point to brake, braking from now still stops about V * look-ahead = 2 m further back
     planner = _Planner(True)
-    target = _stopped_car(_need() - 0.3)
+    target = stopped_car(_need() - 0.3, AHEAD)
     risk = assess_risk([target], V, MU, CFG, 0.0, LATERAL)
     # 2 m - 0.3 m beyond the margin, less up to 0.3 m of the prediction's left sums (above)
     expected = CFG.brake_margin + V * CFG.last_point_lookahead - 0.3
@@ -85,7 +82,7 @@ def test_just_past_the_last_point_to_brake_it_brakes_without_asking_the_planner(
 @pytest.mark.req("LIM-004")
 def test_where_braking_from_now_cannot_avoid_the_planner_decides_from_the_later_state() -> None:
     # V * look-ahead + 0.3 m inside the last point to brake: braking from now misses the margin
-    target = _stopped_car(_need() - V * CFG.last_point_lookahead - 0.3)
+    target = stopped_car(_need() - V * CFG.last_point_lookahead - 0.3, AHEAD)
     for feasible in (True, False):
         planner = _Planner(feasible)
         risk = assess_risk([target], V, MU, CFG, 0.0, LATERAL)

@@ -9,31 +9,25 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from controller_fakes import stopped_car
 from scipy.integrate import solve_ivp
 
 from common.constants import G
 from controller.brake_outcome import braking_min_gap
 from controller.decision import DecisionConfig, RiskLevel, assess_risk, full_braking
 from controller.last_point import last_point, with_last_point
-from controller.types import EgoState, MotionClass, ObjectClass, Target
+from controller.types import EgoState, MotionClass, Target
 from mil.controller_files import load_profile
 
 LIMIT = load_profile("limit")
 FAR = 500.0  # m, a stopped car far enough to stop short of from any cell's speed
 
 
-def _stopped_car(gap: float) -> Target:
-    return Target(
-        1, gap + 2.25, 0.0, 0.0, 0.0, 0.0, 0.0, 4.5, 1.9, 0.0, ObjectClass.CAR,
-        MotionClass.STATIONARY, gap,
-    )  # fmt: skip
-
-
 def _predicted_stop(v: float, mu: float, cfg: DecisionConfig, resistance) -> float:
     """The stopping distance the controller predicts for full braking from v (m)."""
     decel, timing = full_braking(mu, cfg)
     return FAR - braking_min_gap(
-        _stopped_car(FAR), v, 0.0, decel, timing, None, resistance=resistance
+        stopped_car(FAR), v, 0.0, decel, timing, None, resistance=resistance
     )
 
 
@@ -109,7 +103,7 @@ class _Planner:
 def _just_inside_the_last_point_to_brake(v: float, cfg: DecisionConfig) -> Target:
     """A stopped car 0.3 m inside the gap full braking needs from one look-ahead later."""
     stop = _predicted_stop(v, 1.0, cfg, None)
-    return _stopped_car(stop + v * cfg.last_point_lookahead + cfg.brake_margin - 0.3)
+    return stopped_car(stop + v * cfg.last_point_lookahead + cfg.brake_margin - 0.3)
 
 
 @pytest.mark.req("LIM-022")

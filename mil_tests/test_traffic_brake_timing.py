@@ -8,21 +8,14 @@ tau2 = 0.3 s, then the deceleration held to standstill).
 from __future__ import annotations
 
 import pytest
-from controller_fakes import FakePlanner, lead_at, make, simulate
+from controller_fakes import FakePlanner, lead_at, make, simulate, stopped_car
 
 from controller.brake_demand import BrakeDemandLog
 from controller.brake_outcome import braking_min_gap
 from controller.safety_distance import BrakeTiming
-from controller.types import Mode, MotionClass, ObjectClass, PlanResult, Target
+from controller.types import Mode, PlanResult
 
 G = 9.80665
-
-
-def stopped_car(gap: float) -> Target:
-    return Target(
-        track_id=1, x=gap + 2.25, y=0.0, vx=0.0, vy=0.0, ax=0.0, ay=0.0, length=4.5, width=1.9,
-        heading=0.0, cls=ObjectClass.CAR, motion=MotionClass.STATIONARY, gap=gap,
-    )  # fmt: skip
 
 
 @pytest.mark.req("TRF-015")
