@@ -94,6 +94,23 @@ def _evasion_decel(
     return math.inf if braking or _cuts_in(risk, y_ego, cfg) else cfg.steer_decel
 
 
+def _held_speed_around_stopped(
+    plan: Plan | None, selection: TargetSelection, cfg: DecisionConfig
+) -> bool:
+    """Whether an evasion brakes with the whole friction circle's rest though its path was
+    planned at the held speed (`evasion_brake_stationary`; the braking one found no path):
+    around stopped objects only, where braking does not move where they are, and sheds the
+    speed a car revealed behind the first would be hit with (issue 14)."""
+    targets = selection.targets
+    return (
+        cfg.evasion_brake_stationary
+        and plan is not None
+        and (plan.ax is None or not bool(np.any(plan.ax)))
+        and bool(targets)
+        and all(tg.motion is MotionClass.STATIONARY for tg in targets)
+    )
+
+
 def _at_limit(decel: float, mu_g: float, full: float) -> float:
     """A staged deceleration capped at the friction limit (eq. 4) is braking at the limit: the full
     demand, which the ABS holds at what the road gives; a friction estimate too high would
@@ -185,7 +202,9 @@ class Controller:
         replan_failed = threat_gone = False
         failure = "replan failed"
         if previous is Mode.STEER and not steer_done:
-            if ego.t - self._plan_t >= self._cfg.replan_period - 1e-9:
+            if ego.t - self._plan_t >= self._cfg.replan_period - 1e-9 or self._recheck(
+                selection.targets, ego.t
+            ):
                 feasible = self._replan(ego, selection, road)
                 extra["replan_feasible"] = float(feasible)
                 replan_failed = not feasible
@@ -221,6 +240,8 @@ class Controller:
             if previous is not Mode.STEER:
                 self._origin = self._lane
                 self._evasion_decel = _evasion_decel(risk, ego.y, self._cfg, previous)
+                if _held_speed_around_stopped(decision.plan_result.plan, selection, self._cfg):
+                    self._evasion_decel = math.inf
                 self._threat_id = risk.worst.target.track_id if risk.worst else None
             self._start_evasion(decision.plan_result, ego.t)
         if mode is not previous:
@@ -315,6 +336,14 @@ class Controller:
             self._evasion = result.plan
             return True
         return False
+
+    def _recheck(self, targets: tuple[Target, ...], t: float) -> bool:
+        """Whether the held plan is replanned now, between replans (`recheck_every_cycle`): its
+        predicted clearance to a track (one revealed in the target lane, or one whose motion
+        changed) fell short; the replan re-solves at once for a track new since the plan."""
+        if not self._cfg.recheck_every_cycle or self._evasion is None:
+            return False
+        return bool(self._short_clearance(self._evasion, targets, t, {}))
 
     def _hold_fails(self, selection: TargetSelection, t: float, extra: dict[str, float]) -> bool:
         """Under the last-point test an evasion is planned at the limit, where a replan may

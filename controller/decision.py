@@ -55,7 +55,7 @@ from controller.safety_distance import (
 from controller.types import DriverInput, Mode, MotionClass, PlanResult, Target
 
 # the boolean keys of DecisionConfig (every other key is a number)
-SWITCHES = frozenset({"plan_check_oriented"})
+SWITCHES = frozenset({"plan_check_oriented", "recheck_every_cycle", "evasion_brake_stationary"})
 
 
 @dataclass(frozen=True)
@@ -109,6 +109,12 @@ class DecisionConfig:
     oncoming_clearance_min: float = 0.15  # m, the same for an oncoming car (its drift may go on)
     plan_check_oriented: bool = False  # the plan check's boxes turned as they are, not bounded
     # along the road's axes (`controller.plan_check.oriented_clearance`; the `limit` profile)
+    recheck_every_cycle: bool = False  # the held plan's predicted clearance to every track is
+    # checked every cycle, not only at replans (oncoming cars only): a car revealed in the target
+    # lane gives the evasion up in the cycle it is tracked (issue 14)
+    evasion_brake_stationary: bool = False  # around stopped objects only, an evasion brakes with
+    # the friction circle's rest from its first cycle, also on a path planned at the held speed
+    # (followed slower, the path passes a stopped car no closer; issue 14)
     full_demand: float = 15.0  # m/s^2, pre-crash brake demand: the brake system's full range,
     # which the ABS turns into the road's limit
     last_point_lookahead: float = 0.0  # s, > 0: act at the last point to brake or steer, tested

@@ -224,6 +224,7 @@ class _Memory:
     origin: float
     states: np.ndarray
     dual: np.ndarray
+    track_ids: frozenset[int] = frozenset()  # the tracks the plan was made with
 
 
 class EvasionPlannerQP:
@@ -304,19 +305,22 @@ class EvasionPlannerQP:
             self._memory = None
             return PlanResult(False, f"no feasible evasion: {reasons}")
         best = min(good, key=lambda c: c.solution.objective)  # first of equals: left first
-        return self._result(start, best, best.corridor.y_end, start.y)
+        return self._result(start, best, best.corridor.y_end, start.y, targets)
 
     def replan(
         self, ego: EgoState, targets: tuple[Target, ...], road: RoadInfo, previous: Plan
     ) -> PlanResult:
         """Re-solve the previous plan's evasion from the current time, at `replan_period`.
 
-        Before the period has passed since `previous` started, `previous` is returned as is.
+        Before the period has passed since `previous` started, `previous` is returned as is,
+        unless a track has come since this planner made it (a car revealed in the target lane:
+        re-solved at once, issue 14).
         """
         cfg = self.config
-        if ego.t < previous.t[0] + cfg.replan_period - 1e-9:
-            return PlanResult(True, "previous plan held until the next replan", previous)
         mem = self._memory if self._memory is not None and self._memory.plan is previous else None
+        new_track = mem is not None and any(t.track_id not in mem.track_ids for t in targets)
+        if ego.t < previous.t[0] + cfg.replan_period - 1e-9 and not new_track:
+            return PlanResult(True, "previous plan held until the next replan", previous)
         if mem is not None:
             began = mem.start.t - mem.start.since
         else:  # a plan this planner did not keep: braking only if it was braking
@@ -354,7 +358,7 @@ class EvasionPlannerQP:
         if cand.solution is None:
             self._memory = None
             return PlanResult(False, f"replan {_side_name(side)} {kind}: {cand.reason}")
-        return self._result(start, cand, y_end, origin)
+        return self._result(start, cand, y_end, origin, targets)
 
     def ax_limit(self, plan: Plan, mu: float, t: float | None = None) -> float:
         """Longitudinal acceleration the plan leaves in the friction circle, m/s^2.
@@ -760,7 +764,14 @@ class EvasionPlannerQP:
             best = best + back
         return best
 
-    def _result(self, start: _Start, cand: Candidate, y_end: float, origin: float) -> PlanResult:
+    def _result(
+        self,
+        start: _Start,
+        cand: Candidate,
+        y_end: float,
+        origin: float,
+        targets: tuple[Target, ...],
+    ) -> PlanResult:
         assert cand.solution is not None
         plan = self._to_plan(start, cand)
         self._memory = _Memory(
@@ -772,6 +783,7 @@ class EvasionPlannerQP:
             origin=origin,
             states=cand.solution.states,
             dual=cand.solution.dual,
+            track_ids=frozenset(t.track_id for t in targets),
         )
         return PlanResult(
             True,

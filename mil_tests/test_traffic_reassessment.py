@@ -1,0 +1,119 @@
+"""Issue 14, re-assessment every cycle (second-object runs worse than braking): the held evasion
+is checked against every track every cycle (`recheck_every_cycle`), a car revealed in the target
+lane gives it up in the cycle it is tracked rather than at the next replan, and an evasion
+planned at the held speed around stopped cars brakes from its first cycle
+(`evasion_brake_stationary`).
+
+The ego is the kinematic one of `controller_fakes` (brake after tau1, built up over tau2, ideal
+path tracking). Times by hand: a track is reported after `confirm_hits` updates, one per 0.01 s
+cycle; the fake lane change is replanned every `replan_period` (0.1 s) after it starts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from controller_fakes import (
+    DT,
+    Actor,
+    FakePlanner,
+    FakeReplanner,
+    lead_at,
+    make,
+    simulate,
+    stop_at_7,
+)
+
+from common.constants import G
+from controller.decision import DecisionConfig
+from controller.tracking import TrackingConfig
+from controller.types import Mode
+
+RECHECK = DecisionConfig(recheck_every_cycle=True)
+STOPPED_BRAKING = DecisionConfig(evasion_brake_stationary=True)
+CONFIRM = (TrackingConfig().confirm_hits - 1) * DT  # from the first report to the track
+
+
+def revealed_between_replans(decision: DecisionConfig):
+    """20 m/s on a car stopped 8 m inside its 7 m/s^2 stopping distance; a second stopped car
+    in the left lane 15 m beyond it is reported from 0.55 s on, its track confirmed at 0.57 s,
+    between the evasion's replans at 0.52 and 0.62 s. The planner continues its plan on every
+    replan, so only the controller's own check of the plan can give it up."""
+    obstacle = lead_at(stop_at_7(20.0) - 8.0, 0.0)
+    second = Actor(id=9, x=obstacle.x + 15.0, y=3.5, speed=0.0, visible_from=0.55)
+    controller, planner, lateral, _ = make(FakeReplanner(), decision)
+    run = simulate(controller, [obstacle, second], 20.0, 1.0, lateral=lateral)
+    return run, planner
+
+
+@pytest.mark.req("TRF-050")
+def test_a_car_revealed_in_the_target_lane_ends_the_evasion_in_the_cycle_it_is_tracked():
+    run, planner = revealed_between_replans(RECHECK)
+    seq = run.sequence()
+    assert seq[0] is Mode.STEER and seq[1] in (Mode.PRECRASH, Mode.FULL_BRAKE), seq
+    start, k = run.first(Mode.STEER), run.first(seq[1])
+    assert round(run.t[start], 2) == pytest.approx(0.02)  # the first track after two cycles
+    tracked = 0.55 + CONFIRM
+    assert run.t[k] == pytest.approx(tracked, abs=1e-9)  # the same cycle, not at 0.62 s
+    assert "predicted clearance" in run.diagnostics[k].reason
+    assert planner.replans[-1] == pytest.approx(tracked)  # replanned at once, then given up
+    assert run.commands[k].brake_decel > 0.0
+
+
+@pytest.mark.req("TRF-050")
+def test_without_the_recheck_the_revealed_car_waits_for_the_next_replan():
+    run, _ = revealed_between_replans(DecisionConfig())
+    seq = run.sequence()
+    k = run.first(seq[1])
+    assert seq[0] is Mode.STEER and run.t[k] == pytest.approx(0.62, abs=1e-9)
+
+
+@pytest.mark.req("TRF-050")
+def test_the_recheck_leaves_an_evasion_alone_while_its_clearance_holds():
+    # the second car in the left lane, but 60 m beyond the first: the lane change passes it
+    obstacle = lead_at(stop_at_7(20.0) - 8.0, 0.0)
+    far = Actor(id=9, x=obstacle.x + 200.0, y=3.5, speed=0.0, visible_from=0.55)
+    controller, planner, lateral, _ = make(FakeReplanner(), RECHECK)
+    run = simulate(controller, [obstacle, far], 20.0, 1.0, lateral=lateral)
+    assert set(run.modes()[run.first(Mode.STEER) :]) == {Mode.STEER}
+    # replans only at the period: 0.12, 0.22, ... 0.92 s
+    assert len(planner.replans) == 9
+    assert planner.replans == pytest.approx([0.02 + 0.1 * i for i in range(1, 10)])
+
+
+def ay_at(run, k: int) -> float:
+    plan = run.diagnostics[k].plan
+    return float(np.interp(run.t[k], plan.t, np.abs(plan.ay)))
+
+
+@pytest.mark.req("TRF-051")
+def test_an_evasion_planned_at_the_held_speed_brakes_around_stopped_cars_from_its_start():
+    # the fake's lane change keeps the speed (no brake demand): the braking is the controller's
+    controller, _, lateral, longitudinal = make(FakePlanner(), STOPPED_BRAKING)
+    run = simulate(controller, [lead_at(stop_at_7(20.0) - 4.0, 0.0)], 20.0, 1.0, lateral=lateral)
+    start = run.first(Mode.STEER)
+    assert set(run.modes()[start:]) == {Mode.STEER}
+    for k in range(start, len(run.t)):
+        rest = math.sqrt(G**2 - ay_at(run, k) ** 2)  # the friction circle's rest (mu 1)
+        assert run.diagnostics[k].a_target == pytest.approx(-rest, rel=1e-9)
+    assert run.commands[start].brake_decel == pytest.approx(
+        math.sqrt(G**2 - ay_at(run, start) ** 2)
+    )
+    # the demand acts after tau1 (0.35 s), then at >= 5 m/s^2 for >= 0.3 s: > 1.5 m/s off
+    assert run.ego[-1].vx < 20.0 - 1.5
+
+
+@pytest.mark.req("TRF-051")
+def test_the_held_speed_evasion_does_not_brake_around_a_moving_car_or_without_the_key():
+    moving = dataclasses.replace(lead_at(stop_at_7(20.0) - 4.0 - 10.0, 2.0))  # 2 m/s, closing
+    for decision, actor in (
+        (STOPPED_BRAKING, moving),
+        (DecisionConfig(), lead_at(stop_at_7(20.0) - 4.0, 0.0)),
+    ):
+        controller, _, lateral, _ = make(FakePlanner(), decision)
+        run = simulate(controller, [actor], 20.0, 0.6, lateral=lateral)
+        start = run.first(Mode.STEER)
+        assert all(run.commands[k].brake_decel == 0.0 for k in range(start, len(run.t)))
