@@ -21,7 +21,11 @@ and runs with any implementation. What each mode commands:
   replan's predicted clearance to every track is checked (`controller.plan_check`), and to an
   oncoming car every cycle (it closes at both speeds), and an evasion that falls short is given
   up; against an oncoming car (which braking cannot avoid) a failed replan keeps the held path
-  while that check holds;
+  while that check holds; with `recheck_every_cycle` the held path is checked against every
+  track every cycle and replanned at once when it falls short (a car revealed in the target
+  lane); with `evasion_brake_stationary` an evasion begun with every track stopped brakes with
+  the full demand throughout, so that giving it up for a car revealed behind the first loses
+  no braking against full braking from its start (issue 14);
 - standstill hold: ``-hold_decel``, the steering wheel held where it is;
 - driver: no automatic command (steering wheel where the driver has it, no brake, no torque);
   the motion controllers are reset when the system takes over again.
@@ -94,18 +98,14 @@ def _evasion_decel(
     return math.inf if braking or _cuts_in(risk, y_ego, cfg) else cfg.steer_decel
 
 
-def _held_speed_around_stopped(
-    plan: Plan | None, selection: TargetSelection, cfg: DecisionConfig
-) -> bool:
-    """Whether an evasion brakes with the whole friction circle's rest though its path was
-    planned at the held speed (`evasion_brake_stationary`; the braking one found no path):
-    around stopped objects only, where braking does not move where they are, and sheds the
-    speed a car revealed behind the first would be hit with (issue 14)."""
+def _full_braking_evasion(selection: TargetSelection, cfg: DecisionConfig) -> bool:
+    """Whether an evasion brakes with the full demand from its first cycle
+    (`evasion_brake_stationary`): when every tracked object is stopped, braking does not move
+    where they are, and a car revealed behind the first in the target lane is then met no faster
+    than full braking from the evasion's start would meet the first (issue 14)."""
     targets = selection.targets
     return (
         cfg.evasion_brake_stationary
-        and plan is not None
-        and (plan.ax is None or not bool(np.any(plan.ax)))
         and bool(targets)
         and all(tg.motion is MotionClass.STATIONARY for tg in targets)
     )
@@ -160,6 +160,7 @@ class Controller:
         self._evasion: Plan | None = None
         self._origin = 0  # the lane an evasion started from
         self._evasion_decel = 0.0  # m/s^2, braking while steering (within the friction circle)
+        self._full_evasion = False  # the evasion brakes with the full demand (stopped objects)
         self._threat_id: int | None = None  # the track the evasion started for
         self._plan_t = 0.0
         self._left_plan_end = False
@@ -240,8 +241,7 @@ class Controller:
             if previous is not Mode.STEER:
                 self._origin = self._lane
                 self._evasion_decel = _evasion_decel(risk, ego.y, self._cfg, previous)
-                if _held_speed_around_stopped(decision.plan_result.plan, selection, self._cfg):
-                    self._evasion_decel = math.inf
+                self._full_evasion = _full_braking_evasion(selection, self._cfg)
                 self._threat_id = risk.worst.target.track_id if risk.worst else None
             self._start_evasion(decision.plan_result, ego.t)
         if mode is not previous:
@@ -452,6 +452,8 @@ class Controller:
             ax_limit = math.sqrt(max(mu_g**2 - ay_now**2, 0.0))
             planned = 0.0 if plan.ax is None else -float(np.interp(ego.t, plan.t, plan.ax))
             a_target = -min(max(self._evasion_decel, planned), ax_limit)
+            if self._full_evasion:  # the full demand: the ABS holds the road's limit
+                a_target, ax_limit = -cfg.full_demand, cfg.full_demand
         else:
             lane_centre = self._lane * road.lane_width
             plan = self._lane_keeping(ego, lane_centre, road.lane_width)

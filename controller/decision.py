@@ -112,9 +112,10 @@ class DecisionConfig:
     recheck_every_cycle: bool = False  # the held plan's predicted clearance to every track is
     # checked every cycle, not only at replans (oncoming cars only): a car revealed in the target
     # lane gives the evasion up in the cycle it is tracked (issue 14)
-    evasion_brake_stationary: bool = False  # around stopped objects only, an evasion brakes with
-    # the friction circle's rest from its first cycle, also on a path planned at the held speed
-    # (followed slower, the path passes a stopped car no closer; issue 14)
+    evasion_brake_stationary: bool = False  # an evasion begun with every track stopped brakes
+    # with the full demand from its first cycle (the ABS holds the road's limit; followed slower,
+    # the path passes a stopped car no closer, and a car revealed behind it is met no faster than
+    # full braking from the evasion's start would meet the first; issue 14)
     full_demand: float = 15.0  # m/s^2, pre-crash brake demand: the brake system's full range,
     # which the ABS turns into the road's limit
     last_point_lookahead: float = 0.0  # s, > 0: act at the last point to brake or steer, tested

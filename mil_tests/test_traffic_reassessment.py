@@ -1,7 +1,7 @@
 """Issue 14, re-assessment every cycle (second-object runs worse than braking): the held evasion
 is checked against every track every cycle (`recheck_every_cycle`), a car revealed in the target
 lane gives it up in the cycle it is tracked rather than at the next replan, and an evasion
-planned at the held speed around stopped cars brakes from its first cycle
+begun with every track stopped brakes with the full demand from its first cycle
 (`evasion_brake_stationary`).
 
 The ego is the kinematic one of `controller_fakes` (brake after tau1, built up over tau2, ideal
@@ -11,10 +11,6 @@ cycle; the fake lane change is replanned every `replan_period` (0.1 s) after it 
 
 from __future__ import annotations
 
-import dataclasses
-import math
-
-import numpy as np
 import pytest
 from controller_fakes import (
     DT,
@@ -27,7 +23,6 @@ from controller_fakes import (
     stop_at_7,
 )
 
-from common.constants import G
 from controller.decision import DecisionConfig
 from controller.tracking import TrackingConfig
 from controller.types import Mode
@@ -84,31 +79,24 @@ def test_the_recheck_leaves_an_evasion_alone_while_its_clearance_holds():
     assert planner.replans == pytest.approx([0.02 + 0.1 * i for i in range(1, 10)])
 
 
-def ay_at(run, k: int) -> float:
-    plan = run.diagnostics[k].plan
-    return float(np.interp(run.t[k], plan.t, np.abs(plan.ay)))
-
-
 @pytest.mark.req("TRF-051")
-def test_an_evasion_planned_at_the_held_speed_brakes_around_stopped_cars_from_its_start():
+def test_an_evasion_around_stopped_cars_brakes_with_the_full_demand_from_its_start():
     # the fake's lane change keeps the speed (no brake demand): the braking is the controller's
     controller, _, lateral, longitudinal = make(FakePlanner(), STOPPED_BRAKING)
     run = simulate(controller, [lead_at(stop_at_7(20.0) - 4.0, 0.0)], 20.0, 1.0, lateral=lateral)
     start = run.first(Mode.STEER)
     assert set(run.modes()[start:]) == {Mode.STEER}
+    full = STOPPED_BRAKING.full_demand  # the brake system's whole range (15 m/s^2)
     for k in range(start, len(run.t)):
-        rest = math.sqrt(G**2 - ay_at(run, k) ** 2)  # the friction circle's rest (mu 1)
-        assert run.diagnostics[k].a_target == pytest.approx(-rest, rel=1e-9)
-    assert run.commands[start].brake_decel == pytest.approx(
-        math.sqrt(G**2 - ay_at(run, start) ** 2)
-    )
+        assert run.diagnostics[k].a_target == -full
+        assert run.commands[k].brake_decel == full
     # the demand acts after tau1 (0.35 s), then at >= 5 m/s^2 for >= 0.3 s: > 1.5 m/s off
     assert run.ego[-1].vx < 20.0 - 1.5
 
 
 @pytest.mark.req("TRF-051")
-def test_the_held_speed_evasion_does_not_brake_around_a_moving_car_or_without_the_key():
-    moving = dataclasses.replace(lead_at(stop_at_7(20.0) - 4.0 - 10.0, 2.0))  # 2 m/s, closing
+def test_the_evasion_does_not_brake_so_around_a_moving_car_or_without_the_key():
+    moving = lead_at(stop_at_7(20.0) - 4.0 - 10.0, 2.0)  # 2 m/s, closing
     for decision, actor in (
         (STOPPED_BRAKING, moving),
         (DecisionConfig(), lead_at(stop_at_7(20.0) - 4.0, 0.0)),
