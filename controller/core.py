@@ -24,8 +24,9 @@ and runs with any implementation. What each mode commands:
   while that check holds; with `recheck_every_cycle` the held path is checked against every
   track every cycle and replanned at once when it falls short (a car revealed in the target
   lane); with `evasion_brake_stationary` an evasion begun with every track stopped brakes with
-  the full demand throughout, so that giving it up for a car revealed behind the first loses
-  no braking against full braking from its start (issue 14);
+  the full demand down to `evasion_brake_floor` (released a brake delay ahead of it, so that the
+  lane change is finished at speed), so that giving it up for a car revealed behind the first
+  loses no braking against full braking from its start (issue 14);
 - standstill hold: ``-hold_decel``, the steering wheel held where it is;
 - driver: no automatic command (steering wheel where the driver has it, no brake, no torque);
   the motion controllers are reset when the system takes over again.
@@ -452,6 +453,9 @@ class Controller:
             ax_limit = math.sqrt(max(mu_g**2 - ay_now**2, 0.0))
             planned = 0.0 if plan.ax is None else -float(np.interp(ego.t, plan.t, plan.ax))
             a_target = -min(max(self._evasion_decel, planned), ax_limit)
+            if self._full_evasion:  # the speed a brake delay from now, at the present decel
+                ahead = v_ego - max(-ego.ax, 0.0) * (cfg.tau1 + 0.5 * cfg.tau2)
+                self._full_evasion = ahead > cfg.evasion_brake_floor  # down to the floor, once
             if self._full_evasion:  # the full demand: the ABS holds the road's limit
                 a_target, ax_limit = -cfg.full_demand, cfg.full_demand
         else:

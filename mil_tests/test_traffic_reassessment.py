@@ -105,3 +105,22 @@ def test_the_evasion_does_not_brake_so_around_a_moving_car_or_without_the_key():
         run = simulate(controller, [actor], 20.0, 0.6, lateral=lateral)
         start = run.first(Mode.STEER)
         assert all(run.commands[k].brake_decel == 0.0 for k in range(start, len(run.t)))
+
+
+@pytest.mark.req("TRF-051")
+def test_the_full_braking_evasion_releases_a_brake_delay_before_the_floor_and_stays_off():
+    controller, _, lateral, _ = make(FakePlanner(), STOPPED_BRAKING)
+    run = simulate(controller, [lead_at(stop_at_7(20.0) - 4.0, 0.0)], 20.0, 3.0, lateral=lateral)
+    start = run.first(Mode.STEER)
+    steering = [k for k in range(start, len(run.t)) if run.modes()[k] is Mode.STEER]
+    assert steering == list(range(start, steering[-1] + 1)) and run.t[steering[-1]] > 1.5
+    cfg, full = STOPPED_BRAKING, STOPPED_BRAKING.full_demand
+    delay = cfg.tau1 + 0.5 * cfg.tau2  # 0.5 s
+    braking = [run.commands[k].brake_decel == full for k in steering]
+    end = start + braking.index(False)
+    assert all(braking[: end - start]) and not any(braking[end - start :])  # released once
+    ego = run.ego[end]  # the speed a brake delay ahead at the present deceleration: the floor
+    assert ego.vx + ego.ax * delay <= cfg.evasion_brake_floor
+    before = run.ego[end - 1]
+    assert before.vx + before.ax * delay > cfg.evasion_brake_floor
+    assert ego.vx > cfg.evasion_brake_floor  # released ahead of the floor, not at it
