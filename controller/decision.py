@@ -111,7 +111,7 @@ class DecisionConfig:
     # along the road's axes (`controller.plan_check.oriented_clearance`; the `limit` profile)
     recheck_every_cycle: bool = False  # the held plan's predicted clearance to every track is
     # checked every cycle, not only at replans (oncoming cars only): a car revealed in the target
-    # lane gives the evasion up in the cycle it is tracked (issue 14)
+    # lane is replanned for, and the evasion given up, in the cycle it is tracked (issue 14)
     evasion_brake_stationary: bool = False  # an evasion begun with every track stopped brakes
     # with the full demand from its first cycle (the ABS holds the road's limit; followed slower,
     # the path passes a stopped car no closer, and a car revealed behind it is met no faster than
