@@ -99,14 +99,17 @@ def _evasion_decel(
     return math.inf if braking or _cuts_in(risk, y_ego, cfg) else cfg.steer_decel
 
 
-def _full_braking_evasion(selection: TargetSelection, cfg: DecisionConfig) -> bool:
+def _full_braking_evasion(selection: TargetSelection, mu: float, cfg: DecisionConfig) -> bool:
     """Whether an evasion brakes with the full demand from its first cycle
     (`evasion_brake_stationary`): when every tracked object is stopped, braking does not move
     where they are, and a car revealed behind the first in the target lane is then met no faster
-    than full braking from the evasion's start would meet the first (issue 14)."""
+    than full braking from the evasion's start would meet the first (issue 14); not on a road
+    estimated below `evasion_brake_mu_min`, where the ABS at the limit takes the lateral grip an
+    evasion there needs (traffic run 940: mu 0.5, hit at 9.4 m/s where the evasion passed)."""
     targets = selection.targets
     return (
         cfg.evasion_brake_stationary
+        and mu >= cfg.evasion_brake_mu_min
         and bool(targets)
         and all(tg.motion is MotionClass.STATIONARY for tg in targets)
     )
@@ -242,7 +245,7 @@ class Controller:
             if previous is not Mode.STEER:
                 self._origin = self._lane
                 self._evasion_decel = _evasion_decel(risk, ego.y, self._cfg, previous)
-                self._full_evasion = _full_braking_evasion(selection, self._cfg)
+                self._full_evasion = _full_braking_evasion(selection, road.mu_estimate, self._cfg)
                 self._threat_id = risk.worst.target.track_id if risk.worst else None
             self._start_evasion(decision.plan_result, ego.t)
         if mode is not previous:

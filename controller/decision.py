@@ -118,6 +118,8 @@ class DecisionConfig:
     # full braking from the evasion's start would meet the first; issue 14)
     evasion_brake_floor: float = 10.0  # m/s, that braking ends a brake delay (tau1 + tau2 / 2)
     # before this speed, so that the evasion is finished at speed (the planner's brake_min_speed)
+    evasion_brake_mu_min: float = 0.7  # that braking only on a road estimated at least this
+    # grippy: lower, the ABS at the limit takes the lateral grip the evasion needs
     full_demand: float = 15.0  # m/s^2, pre-crash brake demand: the brake system's full range,
     # which the ABS turns into the road's limit
     last_point_lookahead: float = 0.0  # s, > 0: act at the last point to brake or steer, tested

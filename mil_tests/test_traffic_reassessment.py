@@ -11,9 +11,12 @@ cycle; the fake lane change is replanned every `replan_period` (0.1 s) after it 
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 from controller_fakes import (
     DT,
+    ROAD,
     Actor,
     FakePlanner,
     FakeReplanner,
@@ -124,3 +127,16 @@ def test_the_full_braking_evasion_releases_a_brake_delay_before_the_floor_and_st
     before = run.ego[end - 1]
     assert before.vx + before.ax * delay > cfg.evasion_brake_floor
     assert ego.vx > cfg.evasion_brake_floor  # released ahead of the floor, not at it
+
+
+@pytest.mark.req("TRF-051")
+def test_no_full_braking_evasion_on_a_road_estimated_slippery():
+    # mu 0.5 estimated: below evasion_brake_mu_min (0.7), the evasion keeps the plan's braking
+    slippery = dataclasses.replace(ROAD, mu_estimate=0.5)
+    assert slippery.mu_estimate < STOPPED_BRAKING.evasion_brake_mu_min
+    controller, _, lateral, _ = make(FakePlanner(), STOPPED_BRAKING)
+    run = simulate(
+        controller, [lead_at(stop_at_7(20.0) - 4.0, 0.0)], 20.0, 0.6, road=slippery, lateral=lateral
+    )
+    start = run.first(Mode.STEER)
+    assert all(run.commands[k].brake_decel == 0.0 for k in range(start, len(run.t)))
