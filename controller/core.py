@@ -428,7 +428,7 @@ class Controller:
             plan = self._lane_keeping(ego, lane_centre, road.lane_width)
             ax_limit = mu_g
             full = cfg.full_demand
-            a_max = risk.a_max if risk.braking_avoids(0.0) else full
+            a_max = risk.a_max if risk.a_max_holds() else full
             if cfg.full_brake_share > 0.0:  # full braking is the full demand (`full_braking`)
                 a_max = full
             decel = {Mode.BRAKE: risk.a_min, Mode.FULL_BRAKE: a_max, Mode.PRECRASH: full}

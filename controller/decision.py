@@ -118,6 +118,9 @@ class DecisionConfig:
     # braking while it comes no more than this before steering's); 0: braking wherever it avoids
     brake_first_speed: float = 0.0  # m/s, up to this ego speed braking wherever it avoids, all
     # the same (UN R152's range asks an AEBS to brake; the `limit` profile); above it, as above
+    lead_brake_share: float = 1.0  # a moving threat is taken able to brake at this share of the
+    # estimated mu g from now: full braking stays at a_max, and staged braking at a_min, only
+    # while a_max would avoid that too (`RiskAssessment.reserve_gap`, run 545); 0: not checked
     full_brake_share: float = 0.0  # > 0: full braking commands `full_demand` and is predicted
     # at this share of mu g (what the ABS holds, identified on the plant), built up at the full
     # demand's rate (`full_braking`, the `limit` profile); 0: at a_max over the whole build-up
@@ -142,6 +145,7 @@ class DecisionConfig:
             "full_brake_share",
             "brake_preference",
             "brake_first_speed",
+            "lead_brake_share",
         }
         for f in fields(self):
             value = getattr(self, f.name)
@@ -214,10 +218,17 @@ class RiskAssessment:
     brake_gap: float = math.inf  # m, smallest gap left over all threats braking at a_max now
     # (with `full_brake_share` > 0: at the full demand, as `limit_gap`)
     limit_gap: float = math.inf  # m, the same braking at the friction limit mu g
+    reserve_gap: float = math.inf  # m, as brake_gap with each moving threat braking at
+    # `lead_brake_share` x mu g from now (the worst a lead can do on this road)
 
     def braking_avoids(self, margin: float) -> bool:
         """Braking at a_max from now leaves at least `margin` to every threat."""
         return self.brake_gap >= margin
+
+    def a_max_holds(self) -> bool:
+        """Braking at a_max avoids every threat as estimated and keeps its reserve against a
+        moving one braking at the friction limit from now (else the full demand)."""
+        return self.brake_gap >= 0.0 and self.reserve_gap >= 0.0
 
     @property
     def level(self) -> RiskLevel:
@@ -312,7 +323,12 @@ def assess_risk(
     release = max((r.release_level for r in risks), default=RiskLevel.NONE)
     v, a0 = max(v_ego, 0.0), max(a_ego, 0.0)
 
-    def gap(decel: float, timing: BrakeTiming, resist: tuple[float, float] | None) -> float:
+    def gap(
+        decel: float,
+        timing: BrakeTiming,
+        resist: tuple[float, float] | None,
+        targets: Sequence[Target] = threats,
+    ) -> float:
         if elapsed is not None:
             timing = replace(timing, elapsed=elapsed(decel))
         return min(
@@ -320,16 +336,20 @@ def assess_risk(
                 braking_min_gap(
                     t, v, a0, decel, timing, lateral, pending=pending, resistance=resist
                 )
-                for t in threats
+                for t in targets
             ),
             default=math.inf,
         )
 
+    leads = [_braking_at_limit(t, cfg.lead_brake_share * mu * G) for t in threats]
+    leads = [t for t in leads if t is not None] if cfg.lead_brake_share > 0.0 else []
     if cfg.full_brake_share > 0.0:  # full braking is the full demand (`full_braking`)
         brake_gap = limit_gap = gap(*full_braking(mu, cfg), resistance)
+        reserve_gap = gap(*full_braking(mu, cfg), resistance, leads)
     else:
         brake_gap = gap(a_max, cfg.timing, None)
         limit_gap = gap(*full_braking(mu, cfg), None)
+        reserve_gap = gap(a_max, cfg.timing, None, leads)
     return RiskAssessment(
         worst=worst,
         release_level=release,
@@ -337,7 +357,17 @@ def assess_risk(
         a_max=a_max,
         brake_gap=brake_gap,
         limit_gap=limit_gap,
+        reserve_gap=reserve_gap,
     )
+
+
+def _braking_at_limit(target: Target, decel: float) -> Target | None:
+    """A threat moving along the road taken braking at least at `decel` (m/s^2) from now, as
+    certain (run 545: under sensor latency the onset of a lead's hard braking shows a few
+    cycles late and its young estimate far below the truth); None for one that cannot brake."""
+    if target.motion not in (MotionClass.SAME_DIRECTION, MotionClass.EMERGENCY_BRAKING):
+        return None
+    return replace(target, ax=min(target.ax - target.ax_sigma, -decel), ax_sigma=0.0)
 
 
 def _outruns_crossing(risk: RiskAssessment, result: PlanResult) -> bool:
@@ -487,6 +517,9 @@ class DecisionStateMachine:
                 return self._enter(t, Mode.FULL_BRAKE, why)
             if not risk.braking_avoids(0.0):
                 return self._enter(t, Mode.FULL_BRAKE, "braking at a_min would not avoid")
+            if risk.reserve_gap < 0.0:
+                why = "braking at a_max would not avoid a lead braking at the friction limit"
+                return self._enter(t, Mode.FULL_BRAKE, why)
         elif self._mode is Mode.FULL_BRAKE and risk.limit_gap < 0.0:
             return self._evade(t, risk, request_plan, "braking at the friction limit collides")
         if risk.worst is None:

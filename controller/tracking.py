@@ -12,6 +12,12 @@ latency does not smear the ego's motion into the object's. A track's filter stat
 time of its last measurement; what the tracker reports is that state predicted to the current
 cycle, so coasting through dropouts is the same prediction as compensating latency.
 
+A road user that brakes stops; it does not reverse. The constant-acceleration model would
+carry a braking object's deceleration past standstill (within the prediction to the cycle, and
+in the filter itself, whose deceleration estimate lingers for a while after the stop), so the
+reported estimate stops at zero speed along the object's heading: constant acceleration until
+the speed there is zero, then standstill (no speed nor deceleration along the heading).
+
 Association: a measurement first goes to the track that last took the same sensor id, if it
 lies within `id_gate_distance` of that track's prediction; the rest are assigned by global
 nearest neighbour (Hungarian method on the Mahalanobis distance) inside the chi-square gate.
@@ -180,6 +186,23 @@ def _inverse(s: np.ndarray, sign: np.ndarray) -> np.ndarray:
     if 0.0 in sign.tolist():
         raise LinAlgError("Singular matrix")
     return _umath_linalg.inv(s, signature="d->d")
+
+
+def _stopped(
+    state: np.ndarray, then: list[float], dt: float, c: float, s: float
+) -> tuple[float, float, float, float, float, float]:
+    """The state `state` (x, vx, ax, y, vy, ay), predicted over `dt` from `then` at constant
+    acceleration, with the object stopped along its heading (cos `c`, sin `s`): it travels
+    along the heading only until its speed there is zero (nothing when it had none), then
+    stands, with no speed nor acceleration along the heading left."""
+    x, vx, ax, y, vy, ay = state.tolist()
+    u0 = then[1] * c + then[4] * s  # speed along the heading at the last update
+    a_u = ax * c + ay * s  # < 0: braking
+    u = vx * c + vy * s
+    travelled = u0 * dt + 0.5 * a_u * dt * dt  # along the heading, as predicted
+    stop = -0.5 * u0 * u0 / a_u if u0 > 0.0 else 0.0  # to standstill
+    shift = stop - travelled
+    return x + shift * c, vx - u * c, ax - a_u * c, y + shift * s, vy - u * s, ay - a_u * s
 
 
 class Tracker:
@@ -436,6 +459,10 @@ class Tracker:
     def _estimate(self, track: _Track, t: float) -> TrackEstimate:
         state, cov = self._combined(*self._predicted_models(track, t))
         x, vx, ax, y, vy, ay = state.tolist()
+        c, s = math.cos(track.heading), math.sin(track.heading)
+        if ax * c + ay * s < 0.0 and vx * c + vy * s <= 0.0:  # braked past standstill
+            then, _ = self._combined(track.states, track.covs, track.mu)
+            x, vx, ax, y, vy, ay = _stopped(state, then.tolist(), t - track.t, c, s)
         return TrackEstimate(
             track_id=track.track_id,
             sensor_id=track.sensor_id,
