@@ -396,6 +396,13 @@ class LateralMpc:
         self._bands: list[_BandModel | None] = [None] * band_count(config)
         self._braking_bands: dict[tuple[int, int], _BandModel] = {}
         self._triu = _upper_triangle_csc(self._n)
+        # per-cycle constants, made once: the horizon's sample indices (as floats, exactly) and
+        # the warm start's shift weights, each the value the cycle used to compute in place
+        self._samples = np.arange(self._n + 1, dtype=float)
+        self._offsets = config.model_dt * np.arange(self._n + 1)
+        frac = config.dt / config.model_dt
+        self._shift = (1.0 - frac, frac)
+        self._u_next = np.empty(self._n)
         self.reset()
 
     def reset(self) -> None:
@@ -408,6 +415,7 @@ class LateralMpc:
         self._frame: PathFrame | None = None
         self._plan: Plan | None = None
         self._plan_speed = np.zeros(0)
+        self._plan_brakes = False
         self._warm: np.ndarray | None = None
         self.failures = 0
         self.last_status = ""
@@ -483,6 +491,7 @@ class LateralMpc:
         if plan is not self._plan:
             self._frame = PathFrame(plan)
             self._plan_speed = np.gradient(plan.x, plan.t)  # along the road, once per plan
+            self._plan_brakes = plan.ax is not None and bool(np.any(plan.ax))
             self._plan = plan
         frame = self._frame
         assert frame is not None
@@ -490,11 +499,9 @@ class LateralMpc:
         e2 = _wrap(ego.yaw - point.heading)
         vx = ego.vx
         speed = min(max(vx, cfg.speed_min), cfg.speed_max)
-        braking = plan.ax is not None and bool(np.any(plan.ax))  # an evasion that brakes
+        braking = self._plan_brakes  # an evasion that brakes
         if braking:
-            slowing = _planned_slowing(
-                plan, self._plan_speed, ego.t + cfg.model_dt * np.arange(n + 1)
-            )
+            slowing = _planned_slowing(plan, self._plan_speed, ego.t + self._offsets)
         key = (self._band_index(vx), 0)
         if braking and cfg.braking_model:
             # the load transfer follows the deceleration reached, the plan's the one to come
@@ -524,7 +531,7 @@ class LateralMpc:
             s_pred = point.s + np.concatenate(([0.0], np.cumsum(steps)))
             d = v_pred * frame.curvature(s_pred)
         else:
-            s_pred = point.s + speed * cfg.model_dt * np.arange(n + 1)
+            s_pred = point.s + speed * cfg.model_dt * self._samples
             d = speed * frame.curvature(s_pred)  # path yaw rate over the horizon
         # einsum, not BLAS: a multi-threaded BLAS waking its threads for products this small
         # costs more than the products, and far more on a loaded machine
@@ -571,9 +578,11 @@ class LateralMpc:
 
     def _shifted(self, u: np.ndarray) -> np.ndarray:
         """The command sequence advanced by one controller period: the next solve's start."""
-        frac = self.config.dt / self.config.model_dt
-        u_next = np.concatenate([u[1:], u[-1:]])
-        return (1.0 - frac) * u + frac * u_next
+        keep, frac = self._shift
+        u_next = self._u_next
+        u_next[:-1] = u[1:]
+        u_next[-1] = u[-1]
+        return keep * u + frac * u_next
 
 
 def _upper_triangle_csc(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
