@@ -34,7 +34,6 @@ of 25 would make every warm-started solve run 25 iterations where 5 to 15 reach 
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -143,13 +142,26 @@ class _BandModel:
     hessian: np.ndarray  # (N, N)
     gx: np.ndarray  # (N, 5)
     gd: np.ndarray  # (N, N + 1)
-    gain: np.ndarray  # (5,) dlqr gain, the fallback law u = u_ref - gain (x - x_ref)
+    # the fallback law's (5,) dlqr gain, or the (Ad, Bd, Q, R) it is solved from on first use
+    fallback: np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
     x_ss: np.ndarray  # (5,) steady-state state per unit of path yaw rate
     u_ss: float  # steady-state road-wheel command per unit of path yaw rate
 
     def __post_init__(self) -> None:
-        for value in (self.hessian, self.gx, self.gd, self.gain, self.x_ss):
+        for value in (self.hessian, self.gx, self.gd, self.x_ss):
             value.setflags(write=False)  # shared between controllers through the cache
+
+    @functools.cached_property
+    def gain(self) -> np.ndarray:
+        """(5,) dlqr gain of the fallback law u = u_ref - gain (x - x_ref). A braking band's is
+        a Riccati solve of its own (a quarter of building the band), made on the first failed
+        solve that needs it: the same call on the same matrices, so the same gain."""
+        if isinstance(self.fallback, np.ndarray):
+            gain = self.fallback
+        else:
+            gain = np.asarray(dlqr(*self.fallback)[0])[0]
+        gain.setflags(write=False)
+        return gain
 
 
 @dataclass(frozen=True)
@@ -183,8 +195,13 @@ def dlqr(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> tuple[np
 
 def error_dynamics(vehicle: VehicleConfig, speed: float) -> ErrorModel:
     """Continuous path-error bicycle model at a speed: inputs (u, v*kappa), outputs the state."""
-    m, iz, lf, lr = vehicle.mass, vehicle.iz, vehicle.lf, vehicle.lr
-    cf, cr, tau, v = vehicle.cf, vehicle.cr, vehicle.steering_lag, speed
+    return _error_dynamics(vehicle, vehicle.cf, vehicle.cr, speed)
+
+
+def _error_dynamics(vehicle: VehicleConfig, cf: float, cr: float, v: float) -> ErrorModel:
+    """`error_dynamics` with the axles' cornering stiffnesses `cf`, `cr` in place of the
+    vehicle's (a braking model's are scaled by the load transfer)."""
+    m, iz, lf, lr, tau = vehicle.mass, vehicle.iz, vehicle.lf, vehicle.lr, vehicle.steering_lag
     a = np.zeros((NX, NX))
     a[0, 1] = 1.0
     a[1, 1] = -(cf + cr) / (m * v)
@@ -202,6 +219,20 @@ def error_dynamics(vehicle: VehicleConfig, speed: float) -> ErrorModel:
     b[1, 1] = (cr * lr - cf * lf) / (m * v) - v
     b[3, 1] = -(cf * lf**2 + cr * lr**2) / (iz * v)
     return ErrorModel(a, b)
+
+
+def _steady_states(models: list[ErrorModel]) -> tuple[np.ndarray, np.ndarray]:
+    """`_steady_state` of each model, (K, 5) states and (K,) commands: the K 2x2 systems in one
+    stacked `np.linalg.solve` (the same LAPACK solve per system)."""
+    a = np.array([m.A for m in models])
+    b = np.array([m.B for m in models])
+    m2 = np.stack((a[:, [1, 3], 2], a[:, [1, 3], 4]), axis=-1)
+    rhs = -b[:, [1, 3], 1]
+    solved = np.linalg.solve(m2, rhs[:, :, None])[:, :, 0]
+    x = np.zeros((len(models), NX))
+    x[:, 2] = solved[:, 0]
+    x[:, 4] = solved[:, 1]
+    return x, solved[:, 1].copy()
 
 
 def _steady_state(sys: ErrorModel) -> tuple[np.ndarray, float]:
@@ -278,7 +309,7 @@ def _band_model(cfg: LateralMpcConfig, vehicle: VehicleConfig, speed: float) -> 
         hessian=0.5 * (hessian + hessian.T),
         gx=gx,
         gd=gd,
-        gain=np.asarray(gain)[0],
+        fallback=np.asarray(gain)[0],
         x_ss=x_ss,
         u_ss=u_ss,
     )
@@ -296,12 +327,9 @@ def braking_dynamics(
         raise ValueError(
             f"braking_dynamics: decel {decel} m/s^2 at cg_height {cg_height} m unloads the rear"
         )
-    stiff = dataclasses.replace(
-        vehicle,
-        cf=vehicle.cf * (1.0 + transfer / vehicle.lr),
-        cr=vehicle.cr * (1.0 - transfer / vehicle.lf),
-    )
-    model = error_dynamics(stiff, speed)
+    cf = vehicle.cf * (1.0 + transfer / vehicle.lr)
+    cr = vehicle.cr * (1.0 - transfer / vehicle.lf)
+    model = _error_dynamics(vehicle, cf, cr, speed)
     model.A[1, 2] -= decel
     return model
 
@@ -354,12 +382,9 @@ def braking_band_model(
     n = cfg.horizon
     q = _state_weights(cfg)
     models, phi, gamma, psi, held = braking_prediction(cfg, vehicle, speed, decel)
-    steady = [_steady_state(m) for m in models]
-    x_ss = np.array([x for x, _ in steady])
+    x_ss, u_ss = _steady_states(models)
     x_ss[:, 2] *= cfg.heading_slip_share
-    u_ss = np.array([u for _, u in steady])
     r = np.array([[cfg.r_steer]])
-    gain, _ = dlqr(held[0, :, :NX], held[0, :, NX : NX + 1], q, r)
     _, terminal = dlqr(held[-1, :, :NX], held[-1, :, NX : NX + 1], q, r)
     weights = np.broadcast_to(q, (n, NX, NX)).copy()
     weights[-1] = terminal
@@ -377,7 +402,7 @@ def braking_band_model(
         hessian=0.5 * (hessian + hessian.T),
         gx=gx,
         gd=gd,
-        gain=np.asarray(gain)[0],
+        fallback=(held[0, :, :NX].copy(), held[0, :, NX : NX + 1].copy(), q, r),
         x_ss=x_ss[0].copy(),
         u_ss=float(u_ss[0]),
     )
