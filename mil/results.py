@@ -52,18 +52,15 @@ def mode_conversion() -> dict[str, object]:
     return conv
 
 
-def _fmt(v: float) -> str:
-    return repr(float(v))
-
-
 def write_csv(path: Path, channels: tuple[Channel, ...], data: dict[str, np.ndarray]) -> None:
+    """Every channel as a column; each value as `repr` of its Python float (the shortest text
+    that reads back to the same double), which is what the csv module writes for a float."""
     names = [c.name for c in channels]
-    columns = [data[n].tolist() for n in names]
+    columns = [np.asarray(data[n], dtype=np.float64).tolist() for n in names]
     with path.open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(names)
-        for row in zip(*columns, strict=True):
-            w.writerow([_fmt(v) for v in row])
+        w.writerows(zip(*columns, strict=True))
 
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:
