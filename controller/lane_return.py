@@ -7,6 +7,7 @@ lateral acceleration within `lane_return_ay`, sampled as the lane-keeping `Plan`
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -42,14 +43,21 @@ class LaneReturn:
     length: float
     coeffs: tuple[float, ...]  # offset from the centre, in powers of (x - x0) / length
 
+    @functools.cached_property
+    def _series(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The quintic and its first two derivatives' coefficients (a plan renewed along the
+        same return evaluates them again; they are made once per return)."""
+        c = np.asarray(self.coeffs)
+        return c, P.polyder(c), P.polyder(c, 2)
+
     def at(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """y, dy/dx and d2y/dx2 at the road positions x."""
         phase = np.clip((x - self.x0) / self.length, 0.0, 1.0)
         inside = (x >= self.x0) & (x <= self.x0 + self.length)
-        c = np.asarray(self.coeffs)
+        c, c1, c2 = self._series
         y = np.where(x <= self.x0 + self.length, self.centre + P.polyval(phase, c), self.centre)
-        dy = np.where(inside, P.polyval(phase, P.polyder(c)) / self.length, 0.0)
-        ddy = np.where(inside, P.polyval(phase, P.polyder(c, 2)) / self.length**2, 0.0)
+        dy = np.where(inside, P.polyval(phase, c1) / self.length, 0.0)
+        ddy = np.where(inside, P.polyval(phase, c2) / self.length**2, 0.0)
         return y, dy, ddy
 
 
