@@ -34,7 +34,6 @@ of 25 would make every warm-started solve run 25 iterations where 5 to 15 reach 
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -143,13 +142,26 @@ class _BandModel:
     hessian: np.ndarray  # (N, N)
     gx: np.ndarray  # (N, 5)
     gd: np.ndarray  # (N, N + 1)
-    gain: np.ndarray  # (5,) dlqr gain, the fallback law u = u_ref - gain (x - x_ref)
+    # the fallback law's (5,) dlqr gain, or the (Ad, Bd, Q, R) it is solved from on first use
+    fallback: np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
     x_ss: np.ndarray  # (5,) steady-state state per unit of path yaw rate
     u_ss: float  # steady-state road-wheel command per unit of path yaw rate
 
     def __post_init__(self) -> None:
-        for value in (self.hessian, self.gx, self.gd, self.gain, self.x_ss):
+        for value in (self.hessian, self.gx, self.gd, self.x_ss):
             value.setflags(write=False)  # shared between controllers through the cache
+
+    @functools.cached_property
+    def gain(self) -> np.ndarray:
+        """(5,) dlqr gain of the fallback law u = u_ref - gain (x - x_ref). A braking band's is
+        a Riccati solve of its own (a quarter of building the band), made on the first failed
+        solve that needs it: the same call on the same matrices, so the same gain."""
+        if isinstance(self.fallback, np.ndarray):
+            gain = self.fallback
+        else:
+            gain = np.asarray(dlqr(*self.fallback)[0])[0]
+        gain.setflags(write=False)
+        return gain
 
 
 @dataclass(frozen=True)
@@ -183,8 +195,13 @@ def dlqr(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> tuple[np
 
 def error_dynamics(vehicle: VehicleConfig, speed: float) -> ErrorModel:
     """Continuous path-error bicycle model at a speed: inputs (u, v*kappa), outputs the state."""
-    m, iz, lf, lr = vehicle.mass, vehicle.iz, vehicle.lf, vehicle.lr
-    cf, cr, tau, v = vehicle.cf, vehicle.cr, vehicle.steering_lag, speed
+    return _error_dynamics(vehicle, vehicle.cf, vehicle.cr, speed)
+
+
+def _error_dynamics(vehicle: VehicleConfig, cf: float, cr: float, v: float) -> ErrorModel:
+    """`error_dynamics` with the axles' cornering stiffnesses `cf`, `cr` in place of the
+    vehicle's (a braking model's are scaled by the load transfer)."""
+    m, iz, lf, lr, tau = vehicle.mass, vehicle.iz, vehicle.lf, vehicle.lr, vehicle.steering_lag
     a = np.zeros((NX, NX))
     a[0, 1] = 1.0
     a[1, 1] = -(cf + cr) / (m * v)
@@ -202,6 +219,20 @@ def error_dynamics(vehicle: VehicleConfig, speed: float) -> ErrorModel:
     b[1, 1] = (cr * lr - cf * lf) / (m * v) - v
     b[3, 1] = -(cf * lf**2 + cr * lr**2) / (iz * v)
     return ErrorModel(a, b)
+
+
+def _steady_states(models: list[ErrorModel]) -> tuple[np.ndarray, np.ndarray]:
+    """`_steady_state` of each model, (K, 5) states and (K,) commands: the K 2x2 systems in one
+    stacked `np.linalg.solve` (the same LAPACK solve per system)."""
+    a = np.array([m.A for m in models])
+    b = np.array([m.B for m in models])
+    m2 = np.stack((a[:, [1, 3], 2], a[:, [1, 3], 4]), axis=-1)
+    rhs = -b[:, [1, 3], 1]
+    solved = np.linalg.solve(m2, rhs[:, :, None])[:, :, 0]
+    x = np.zeros((len(models), NX))
+    x[:, 2] = solved[:, 0]
+    x[:, 4] = solved[:, 1]
+    return x, solved[:, 1].copy()
 
 
 def _steady_state(sys: ErrorModel) -> tuple[np.ndarray, float]:
@@ -278,7 +309,7 @@ def _band_model(cfg: LateralMpcConfig, vehicle: VehicleConfig, speed: float) -> 
         hessian=0.5 * (hessian + hessian.T),
         gx=gx,
         gd=gd,
-        gain=np.asarray(gain)[0],
+        fallback=np.asarray(gain)[0],
         x_ss=x_ss,
         u_ss=u_ss,
     )
@@ -296,12 +327,9 @@ def braking_dynamics(
         raise ValueError(
             f"braking_dynamics: decel {decel} m/s^2 at cg_height {cg_height} m unloads the rear"
         )
-    stiff = dataclasses.replace(
-        vehicle,
-        cf=vehicle.cf * (1.0 + transfer / vehicle.lr),
-        cr=vehicle.cr * (1.0 - transfer / vehicle.lf),
-    )
-    model = error_dynamics(stiff, speed)
+    cf = vehicle.cf * (1.0 + transfer / vehicle.lr)
+    cr = vehicle.cr * (1.0 - transfer / vehicle.lf)
+    model = _error_dynamics(vehicle, cf, cr, speed)
     model.A[1, 2] -= decel
     return model
 
@@ -354,12 +382,9 @@ def braking_band_model(
     n = cfg.horizon
     q = _state_weights(cfg)
     models, phi, gamma, psi, held = braking_prediction(cfg, vehicle, speed, decel)
-    steady = [_steady_state(m) for m in models]
-    x_ss = np.array([x for x, _ in steady])
+    x_ss, u_ss = _steady_states(models)
     x_ss[:, 2] *= cfg.heading_slip_share
-    u_ss = np.array([u for _, u in steady])
     r = np.array([[cfg.r_steer]])
-    gain, _ = dlqr(held[0, :, :NX], held[0, :, NX : NX + 1], q, r)
     _, terminal = dlqr(held[-1, :, :NX], held[-1, :, NX : NX + 1], q, r)
     weights = np.broadcast_to(q, (n, NX, NX)).copy()
     weights[-1] = terminal
@@ -377,7 +402,7 @@ def braking_band_model(
         hessian=0.5 * (hessian + hessian.T),
         gx=gx,
         gd=gd,
-        gain=np.asarray(gain)[0],
+        fallback=(held[0, :, :NX].copy(), held[0, :, NX : NX + 1].copy(), q, r),
         x_ss=x_ss[0].copy(),
         u_ss=float(u_ss[0]),
     )
@@ -396,6 +421,13 @@ class LateralMpc:
         self._bands: list[_BandModel | None] = [None] * band_count(config)
         self._braking_bands: dict[tuple[int, int], _BandModel] = {}
         self._triu = _upper_triangle_csc(self._n)
+        # per-cycle constants, made once: the horizon's sample indices (as floats, exactly) and
+        # the warm start's shift weights, each the value the cycle used to compute in place
+        self._samples = np.arange(self._n + 1, dtype=float)
+        self._offsets = config.model_dt * np.arange(self._n + 1)
+        frac = config.dt / config.model_dt
+        self._shift = (1.0 - frac, frac)
+        self._u_next = np.empty(self._n)
         self.reset()
 
     def reset(self) -> None:
@@ -408,6 +440,7 @@ class LateralMpc:
         self._frame: PathFrame | None = None
         self._plan: Plan | None = None
         self._plan_speed = np.zeros(0)
+        self._plan_brakes = False
         self._warm: np.ndarray | None = None
         self.failures = 0
         self.last_status = ""
@@ -483,6 +516,7 @@ class LateralMpc:
         if plan is not self._plan:
             self._frame = PathFrame(plan)
             self._plan_speed = np.gradient(plan.x, plan.t)  # along the road, once per plan
+            self._plan_brakes = plan.ax is not None and bool(np.any(plan.ax))
             self._plan = plan
         frame = self._frame
         assert frame is not None
@@ -490,11 +524,9 @@ class LateralMpc:
         e2 = _wrap(ego.yaw - point.heading)
         vx = ego.vx
         speed = min(max(vx, cfg.speed_min), cfg.speed_max)
-        braking = plan.ax is not None and bool(np.any(plan.ax))  # an evasion that brakes
+        braking = self._plan_brakes  # an evasion that brakes
         if braking:
-            slowing = _planned_slowing(
-                plan, self._plan_speed, ego.t + cfg.model_dt * np.arange(n + 1)
-            )
+            slowing = _planned_slowing(plan, self._plan_speed, ego.t + self._offsets)
         key = (self._band_index(vx), 0)
         if braking and cfg.braking_model:
             # the load transfer follows the deceleration reached, the plan's the one to come
@@ -524,7 +556,7 @@ class LateralMpc:
             s_pred = point.s + np.concatenate(([0.0], np.cumsum(steps)))
             d = v_pred * frame.curvature(s_pred)
         else:
-            s_pred = point.s + speed * cfg.model_dt * np.arange(n + 1)
+            s_pred = point.s + speed * cfg.model_dt * self._samples
             d = speed * frame.curvature(s_pred)  # path yaw rate over the horizon
         # einsum, not BLAS: a multi-threaded BLAS waking its threads for products this small
         # costs more than the products, and far more on a loaded machine
@@ -571,9 +603,11 @@ class LateralMpc:
 
     def _shifted(self, u: np.ndarray) -> np.ndarray:
         """The command sequence advanced by one controller period: the next solve's start."""
-        frac = self.config.dt / self.config.model_dt
-        u_next = np.concatenate([u[1:], u[-1:]])
-        return (1.0 - frac) * u + frac * u_next
+        keep, frac = self._shift
+        u_next = self._u_next
+        u_next[:-1] = u[1:]
+        u_next[-1] = u[-1]
+        return keep * u + frac * u_next
 
 
 def _upper_triangle_csc(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
