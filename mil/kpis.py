@@ -15,7 +15,10 @@ with the thresholds it saw), `trigger_gap`, `contact` (time and actor of the fir
 braking or steering starts without a warning, None without either), `stop_gap`
 (the gap to the primary actor when the ego first comes to rest, below `STOPPED` m/s; None if it
 never does), `thresholds_peak` (the largest L_w, L_b, L_s of the run: after a lead's braking is
-recognised they jump, paper Fig. 15).
+recognised they jump, paper Fig. 15). Road keeping and stability (`mil.road_keeping`, given the
+ego's `geometry`; None without it): `road_excursion` (m, how far the footprint reached beyond
+the road edges, 0 on the road throughout), `max_side_slip` (rad, the largest body slip angle
+while moving) and `spin` (it exceeded `SPIN_SLIP`).
 """
 
 from __future__ import annotations
@@ -26,7 +29,8 @@ from typing import Any
 import numpy as np
 
 from controller.types import Mode
-from mil.loop import MODE_CODES, Recording
+from mil.loop import MODE_CODES, EgoGeometry, Recording
+from mil.road_keeping import SPIN_SLIP, max_side_slip, road_excursion
 from mil.scenario import Scenario
 
 # Every key `compute_kpis` returns.
@@ -53,6 +57,9 @@ LOOP_KPI_NAMES: tuple[str, ...] = (
     "thresholds_peak",
     "warning_lead_time",
     "max_lateral_error_first_plan",
+    "road_excursion",
+    "max_side_slip",
+    "spin",
 )
 # The fork-based KPIs of `mil.whatif.judge` (ttb, tts and ttb_margin only when asked for).
 FORK_KPI_NAMES: tuple[str, ...] = ("ref_brake", "ttb", "tts", "ttb_margin")
@@ -80,6 +87,8 @@ KPI_UNITS: dict[str, str] = {
     "ttb": "s",
     "tts": "s",
     "ttb_margin": "s",
+    "road_excursion": "m",
+    "max_side_slip": "rad",
 }
 
 MANEUVER_OF_MODE: dict[Mode, str] = {
@@ -145,7 +154,9 @@ def lateral_errors(rec: Recording, steering: np.ndarray) -> tuple[float, float]:
     return followed, to_first
 
 
-def compute_kpis(scenario: Scenario, rec: Recording, wall_time: float) -> dict[str, Any]:
+def compute_kpis(
+    scenario: Scenario, rec: Recording, wall_time: float, geometry: EgoGeometry | None = None
+) -> dict[str, Any]:
     d = rec.data
     t = d["t"]
     modes = [_MODE_OF_CODE[int(c)] for c in d["mode"]]
@@ -175,6 +186,10 @@ def compute_kpis(scenario: Scenario, rec: Recording, wall_time: float) -> dict[s
     lateral, lateral_first = lateral_errors(rec, steering)
     ax = d["ax"][1:]  # without the t = 0 sample: the plant settling, no manoeuvre
     final_speed = float(speed[-1]) if speed[-1] >= SPEED_RESOLUTION else 0.0
+    excursion = slip = None
+    if geometry is not None:
+        excursion = road_excursion(d["y"], d["yaw"], geometry, scenario.road)
+        slip = max_side_slip(d["side_slip"], speed)
     lead = None
     if acting is not None:
         lead = float(t[acting] - t[warned]) if warned is not None and warned < acting else 0.0
@@ -201,4 +216,7 @@ def compute_kpis(scenario: Scenario, rec: Recording, wall_time: float) -> dict[s
         "thresholds_peak": {k: _peak(d[k]) for k in ("L_w", "L_b", "L_s")},
         "warning_lead_time": lead,
         "max_lateral_error_first_plan": lateral_first,
+        "road_excursion": excursion,
+        "max_side_slip": slip,
+        "spin": None if slip is None else slip > SPIN_SLIP,
     }

@@ -101,7 +101,7 @@ def run_scenario(
     else:
         rec, timeline = bench.run(), None
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
-    kpis = compute_kpis(scenario, rec, wall)
+    kpis = compute_kpis(scenario, rec, wall, geometry)
     if timeline is not None:
         kpis.update(judge_against_forks(kpis, rec, timeline, plant, reference, criticality))
     files: list[Path] = []

@@ -52,4 +52,5 @@ def envelope_threshold(speed: float, mu: float) -> float:
 def envelope(case: Any) -> dict[str, Any]:
     p = case.overrides
     speed, mu = p["ego.speed"], p["road.friction"]
-    return {"collision": p["actor.obstacle.visible.gap"] < envelope_threshold(speed, mu)}
+    collision = p["actor.obstacle.visible.gap"] < envelope_threshold(speed, mu)
+    return {"collision": collision, "road_excursion": 0.0, "spin": False}  # on the road

@@ -112,7 +112,12 @@ def test_campaign_run_takes_a_profile(capsys) -> None:
 
 def _row(run_id: int, gap: float, threshold: float) -> RunRow:
     avoided = gap >= threshold
-    kpis = {"collision": not avoided, "min_distance": gap - threshold if avoided else 0.0}
+    kpis = {
+        "collision": not avoided,
+        "min_distance": gap - threshold if avoided else 0.0,
+        "road_excursion": 0.0,
+        "spin": False,
+    }
     return RunRow(
         "env", run_id, "s", "stationary-high", {"gap": gap}, kpis,
         "pass" if avoided else "fail", None, None, 0.0, None, "", 0.0,

@@ -3,9 +3,11 @@
 For each cell (mu, v) the search brackets the gap between `low_factor` and `high_factor` times
 the physical limit and bisects it: probe the top (not avoided there: no envelope), probe the
 bottom (avoided there: the envelope is at or below it), then halve the bracket until it is
-narrower than `tolerance` times the limit. Step s of cell k is run `k * steps + s`, and the
-probe of each step follows from the results of the earlier ones, so replaying the bisection over
-the stored rows tells which run comes next: an interrupted envelope resumes like any campaign.
+narrower than `tolerance` times the limit. A run counts as avoided only when it passed and the
+ego stayed on the road without spinning (`_avoided`). Step s of cell k is run `k * steps + s`,
+and the probe of each step follows from the results of the earlier ones, so replaying the
+bisection over the stored rows tells which run comes next: an interrupted envelope resumes like
+any campaign.
 """
 
 from __future__ import annotations
@@ -45,7 +47,13 @@ class CellResult:
 
 
 def _avoided(row: RunRow) -> bool | None:
-    return None if row.verdict == "error" else row.verdict == "pass"
+    """Avoided: the run passed (no collision) with the ego's footprint on the road throughout
+    and no spin (`mil.road_keeping`); a run without those KPIs does not count. None: an error."""
+    if row.verdict == "error":
+        return None
+    kpis = row.kpis or {}
+    on_road = kpis.get("road_excursion") == 0.0
+    return row.verdict == "pass" and on_road and kpis.get("spin") is False
 
 
 def replay(campaign: Campaign, index: int, rows: dict[int, RunRow]) -> CellResult:

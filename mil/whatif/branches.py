@@ -6,10 +6,11 @@ found by a small deterministic search over `SteerLaw`s), `brake_steer_left`/`bra
 (the same with full braking: the tires share their friction between the two), and `controller`
 (the controller's own recorded commands from the fork: the original run itself).
 
-A steering candidate counts only while the ego's footprint stays between the road edges and its
-lateral acceleration within 5 % of mu*g (mu under the front axle); among those the search keeps
-the one with the largest clearance to every object, or, when every one collides, the lowest
-impact speed. The straight-ahead law (no pulse, heading held) is always a candidate.
+A steering candidate counts only while the ego's footprint stays between the road edges
+(`mil.road_keeping`, the closed-loop KPIs' definition) and its lateral acceleration within 5 %
+of mu*g (mu under the front axle); among those the search keeps the one with the largest
+clearance to every object, or, when every one collides, the lowest impact speed. The
+straight-ahead law (no pulse, heading held) is always a candidate.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import numpy as np
 
 from common.constants import G
 from mil.loop import ControllerLike, Fork, Loop, Recording
+from mil.road_keeping import edge_excursion
 from mil.whatif.laws import HoldLaw, SteerLaw, full_brake_driver
 from mil.whatif.timeline import Replay
 
@@ -106,7 +108,6 @@ class Brancher:
         loop = Loop.resume(fork, self.plant, self.make_inputs, law, sense=sense, driver=driver)
         loop.monitor.track_distance = not contact_only
         road, g = fork.scenario.road, fork.geometry
-        off = g.cg_to_front - 0.5 * g.length
         on_road = friction = True
         while not loop.done and on_road and friction:
             loop.step()
@@ -114,11 +115,9 @@ class Brancher:
                 break
             if abort_invalid:
                 ego = loop.ego
-                c, s = math.cos(ego.yaw), math.sin(ego.yaw)
-                yc = ego.y + off * s
-                ext = 0.5 * g.length * abs(s) + 0.5 * g.width * abs(c)
-                on_road = road.y_right <= yc - ext and yc + ext <= road.y_left
-                friction = abs(ego.ay) <= FRICTION_TOLERANCE * road.mu_at(ego.x + g.lf * c) * G
+                on_road = bool(edge_excursion(ego.y, ego.yaw, g, road) <= 0.0)
+                mu = road.mu_at(ego.x + g.lf * math.cos(ego.yaw))
+                friction = abs(ego.ay) <= FRICTION_TOLERANCE * mu * G
         return _outcome(name, fork, loop.recording(), law_text, on_road, friction)
 
     def reference(
@@ -219,11 +218,7 @@ def _outcome(
     """The branch's figures; `on_road` and `friction` False when it was stopped for that."""
     d, k = rec.data, fork.k
     g, road = fork.geometry, fork.scenario.road
-    yaw = d["yaw"][k:]
-    c, s = np.cos(yaw), np.sin(yaw)
-    yc = d["y"][k:] + (g.cg_to_front - 0.5 * g.length) * s
-    ext = 0.5 * g.length * np.abs(s) + 0.5 * g.width * np.abs(c)
-    on_road &= bool(np.all(yc + ext <= road.y_left) and np.all(yc - ext >= road.y_right))
+    on_road &= bool(np.all(edge_excursion(d["y"][k:], d["yaw"][k:], g, road) <= 0.0))
     contact = rec.contact
     ax, ay = d["ax"][k:], d["ay"][k:]
     friction &= bool(np.all(np.abs(ay) <= FRICTION_TOLERANCE * d["mu"][k:] * G))

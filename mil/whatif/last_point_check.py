@@ -110,7 +110,7 @@ def check_cell(
     try:
         loop = Loop(scenario, plant, PlantInputs, make_controller(profile), geometry)
         rec, timeline = run_recorded(loop)
-        kpis = compute_kpis(scenario, rec, 0.0)
+        kpis = compute_kpis(scenario, rec, 0.0, geometry)
         brancher = Brancher(plant, PlantInputs, plant.vehicle)
         k = trigger_step(kpis, timeline.h)
         later: tuple[LaterBranch, ...] = ()

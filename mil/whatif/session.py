@@ -106,7 +106,7 @@ def whatif(
 
     loop = Loop(scenario, plant, PlantInputs, controller, geometry, config)
     rec, timeline = run_recorded(loop)
-    kpis = compute_kpis(scenario, rec, 0.0)
+    kpis = compute_kpis(scenario, rec, 0.0, geometry)
     k, basis = fork_step(at, kpis, rec, scenario, timeline.h)
     brancher = Brancher(plant, PlantInputs, plant.vehicle)
     fork = timeline.fork_at(k, plant, PlantInputs)
