@@ -40,6 +40,7 @@ BOUND_TOLERANCE = 1e-3
 # The one OSQP outcome accepted (checked by enum, as in `controller.lateral_mpc`): the path must
 # hold the corridor's bounds, so "solved inaccurate" counts as a failure here.
 SOLVED = osqp.SolverStatus.OSQP_SOLVED
+INFINITY = 1e30  # OSQP's infinity (OSQP_INFTY): a bound this large is no bound
 
 
 @dataclass(frozen=True)
@@ -158,8 +159,9 @@ class LateralPathQP:
                 rows.append(r)
                 cols.append(N_STATES * (k + 1) + i)
                 vals.append(-1.0)
-        dyn = sp.csc_matrix((vals, (rows, cols)), shape=(self._n_dyn, self.size))
-        return sp.vstack([dyn, sp.identity(self.size, format="csc")], format="csc")
+        size = N_STATES * n
+        dyn = sp.csc_matrix((vals, (rows, cols)), shape=(self._n_dyn, size))
+        return sp.vstack([dyn, sp.identity(size, format="csc")], format="csc")
 
     def bounds(self, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """OSQP's l, u from per-sample physical state bounds, shape (n, 4) each (eq. 16)."""
@@ -193,11 +195,32 @@ class LateralPathQP:
         if budget < 1:
             raise ValueError(f"LateralPathQP.solve: max_iter must be >= 1, got {max_iter}")
         lo, hi = self.bounds(lower, upper)
+        dual = np.zeros(self._n_dyn + self.size) if seed_dual is None else seed_dual
+        solved, status, iterations = self._run((seed / self.unit).ravel(), dual, lo, hi, budget)
+        if not solved:
+            return self._failure(status, iterations)
+        states = self._core.solution.x.reshape(self.n, N_STATES) * self.unit
+        violation = float(np.max(np.maximum(lower - states, states - upper)))
+        if violation > BOUND_TOLERANCE:
+            return self._failure(f"inaccurate (bounds violated by {violation:.1e})", iterations)
+        return QPSolution(
+            solved=True,
+            status=status,
+            states=states,
+            objective=self.objective(states),
+            iterations=iterations,
+            dual=np.array(self._core.solution.y),
+        )
+
+    def _run(
+        self, primal: np.ndarray, dual: np.ndarray, lo: np.ndarray, hi: np.ndarray, budget: int
+    ) -> tuple[bool, str, int]:
+        """OSQP from this iterate with these constraint bounds, down the tolerance ladder:
+        whether it solved, its status and the iterations it took."""
         core, settings = self._core, self._core_settings
         core.update_data_vec(q=None, l=lo, u=hi)
         core.update_rho(self._settings["rho"])
-        dual = np.zeros(self._n_dyn + self.size) if seed_dual is None else seed_dual
-        core.warm_start((seed / self.unit).ravel(), dual)
+        core.warm_start(primal, dual)
         iterations = 0
         for eps in self._eps_ladder:
             # each step goes on from the last one's iterate (OSQP keeps it), tighter
@@ -210,25 +233,107 @@ class LateralPathQP:
             solved = info.status_val == SOLVED
             if not solved or info.status_polish == 1 or iterations >= budget:
                 break
-        status = str(info.status)
-        if not solved:
-            return self._failure(status, iterations)
-        states = core.solution.x.reshape(self.n, N_STATES) * self.unit
-        violation = float(np.max(np.maximum(lower - states, states - upper)))
-        if violation > BOUND_TOLERANCE:
-            return self._failure(f"inaccurate (bounds violated by {violation:.1e})", iterations)
-        return QPSolution(
-            solved=True,
-            status=status,
-            states=states,
-            objective=self.objective(states),
-            iterations=iterations,
-            dual=np.array(core.solution.y),
-        )
+        return solved, str(info.status), iterations
 
     def _failure(self, status: str, iterations: int = 0) -> QPSolution:
         empty = np.zeros(0)
         return QPSolution(False, status, np.zeros((0, N_STATES)), np.inf, iterations, empty)
+
+
+class SoftLateralPathQP(LateralPathQP):
+    """The same problem with soft position bounds: per sample a slack s_k >= 0 lets y leave
+    [y_min, y_max] by s_k at the cost `penalty` * (s_k + s_k^2) (per metre and sample, in the
+    units of eq. 10), so that a path exists from any start and, where the hard problem is
+    feasible, the exact (linear) penalty leaves its bounds as they are once it exceeds the
+    bounds' multipliers. The other bounds (speed, acceleration, jerk, the start) stay hard.
+
+    Variables: the n samples' scaled states, then the n slacks (m); constraints: the dynamics,
+    every state's box (y's open but at the start), y_k + s_k >= y_min, y_k - s_k <= y_max and
+    s_k >= 0."""
+
+    def __init__(self, *args: float, penalty: float = 1e3, **kwargs: float) -> None:
+        self.penalty = penalty  # read by P and q, which the base set-up calls
+        super().__init__(*args, **kwargs)
+
+    @property
+    def size(self) -> int:
+        return (N_STATES + 1) * self.n
+
+    def P(self) -> sp.csc_matrix:
+        slack = np.full(self.n, 2.0 * self.penalty / self.cost_scale)
+        return sp.diags(np.concatenate([self._p_diag, slack]), format="csc")
+
+    def q(self) -> np.ndarray:
+        return np.concatenate([np.zeros(N_STATES * self.n), np.full(self.n, self.penalty)]) / (
+            self.cost_scale
+        )
+
+    def A(self) -> sp.csc_matrix:
+        n = self.n
+        hard = super().A()  # dynamics, then the states' box
+        pick_y = sp.csc_matrix(
+            (np.ones(n), (np.arange(n), N_STATES * np.arange(n))), shape=(n, N_STATES * n)
+        )
+        eye = sp.identity(n, format="csc")
+        zero = sp.csc_matrix((hard.shape[0], n))
+        return sp.vstack(
+            [
+                sp.hstack([hard, zero]),
+                sp.hstack([pick_y, eye]),  # y + s >= y_min
+                sp.hstack([pick_y, -eye]),  # y - s <= y_max
+                sp.hstack([sp.csc_matrix((n, N_STATES * n)), eye]),  # s >= 0
+            ],
+            format="csc",
+        )
+
+    def bounds(self, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lo_hard, hi_hard = super().bounds(lower, upper)
+        y_rows = self._n_dyn + N_STATES * np.arange(1, self.n)
+        lo_hard[y_rows], hi_hard[y_rows] = -INFINITY, INFINITY  # y's bounds are the soft rows
+        inf = np.full(self.n, INFINITY)
+        y_lo, y_hi = lower[:, 0] / self.unit[0], upper[:, 0] / self.unit[0]
+        lo = np.concatenate([lo_hard, y_lo, -inf, np.zeros(self.n)])
+        hi = np.concatenate([hi_hard, inf, y_hi, inf])
+        return lo, hi
+
+    def solve(
+        self,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        seed: np.ndarray,
+        seed_dual: np.ndarray | None = None,
+        max_iter: int | None = None,
+    ) -> QPSolution:
+        """As `LateralPathQP.solve` (a dual seed of another problem is not used); the status
+        gives the largest slack taken, the dual is the part the hard problem has."""
+        if np.any(lower[:, 1:] > upper[:, 1:]):
+            k = int(np.flatnonzero(np.any(lower[:, 1:] > upper[:, 1:], axis=1))[0])
+            return self._failure(f"bounds cross at sample {k}")
+        budget = self._max_iter if max_iter is None else max_iter
+        lo, hi = self.bounds(lower, upper)
+        slack0 = np.maximum(np.maximum(lower[:, 0] - seed[:, 0], seed[:, 0] - upper[:, 0]), 0.0)
+        primal = np.concatenate([(seed / self.unit).ravel(), slack0])
+        dual = np.zeros(lo.size)
+        solved, status, iterations = self._run(primal, dual, lo, hi, budget)
+        if not solved:
+            return self._failure(status, iterations)
+        x = np.array(self._core.solution.x)
+        states = x[: N_STATES * self.n].reshape(self.n, N_STATES) * self.unit
+        slack = np.maximum(x[N_STATES * self.n :], 0.0)
+        hard = np.maximum(lower[:, 1:] - states[:, 1:], states[:, 1:] - upper[:, 1:])
+        soft = np.maximum(lower[:, 0] - states[:, 0], states[:, 0] - upper[:, 0]) - slack
+        violation = float(max(np.max(hard), np.max(soft)))
+        if violation > BOUND_TOLERANCE:
+            return self._failure(f"inaccurate (bounds violated by {violation:.1e})", iterations)
+        return QPSolution(
+            solved=True,
+            status=f"{status}, position bounds left by up to {float(np.max(slack)):.3f} m",
+            states=states,
+            objective=self.objective(states),
+            iterations=iterations,
+            # laid out as the hard problem's (dynamics, box), to warm-start that one
+            dual=np.array(self._core.solution.y[: self._n_dyn + N_STATES * self.n]),
+        )
 
 
 def reach_bound(

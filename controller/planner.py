@@ -42,9 +42,11 @@ from controller.hazard import (
     hazard_window,
 )
 from controller.path_qp import (
+    BOUND_TOLERANCE,
     N_STATES,
     LateralPathQP,
     QPSolution,
+    SoftLateralPathQP,
     lane_change_profile,
     lane_change_shape,
     reach_bound,
@@ -99,6 +101,14 @@ class PlannerConfig:
     # (the controller's tau1 + tau2 / 2); less when the ego already decelerates
     replan_period: float = 0.1  # s
     replan_reset: float = 0.5  # start a replan from the measured state beyond this offset, m
+    steer_delay: float = 0.0  # s, a path planned from scratch keeps its lateral acceleration
+    # this long, then changes it at most at the jerk limit: the car's response to the steering
+    # lags (the `limit` profile; 0: off)
+    soft_replan: bool = False  # a replan with no path within the corridor from where the ego is
+    # takes the path that leaves it least (`SoftLateralPathQP`), not none (the `limit` profile)
+    soft_penalty: float = 1e3  # its cost per metre outside the corridor per sample (eq. 10 units)
+    soft_margin: float = 0.05  # m, the lateral clearance to the obstacles of that corridor: the
+    # ego is already past the point where the lag behind the path could be held in a margin
     qp_eps: float = 1e-3  # OSQP tolerance before polishing (polishing solves the active set)
     qp_eps_fallback: float = 1e-6  # tolerance to go on with when polishing fails
     qp_max_iter: int = 4000
@@ -134,6 +144,9 @@ class PlannerConfig:
             "brake_min_speed",
             "brake_delay",
             "replan_reset",
+            "soft_penalty",
+            "soft_margin",
+            "steer_delay",
             "weight_vy",
             "weight_ay",
             "weight_jerk",
@@ -183,6 +196,8 @@ class _Start:
     a_now: float = 0.0  # m/s^2, the ego's present deceleration (>= 0)
     since: float = 0.0  # s since the evasion began (its braking is planned from then)
     profile: EvasionSpeed | None = None  # the planned braking; None: the speed held
+    delay: float = 0.0  # s, the lateral acceleration is held this long (`steer_delay`: only a
+    # plan from scratch; a replan's first instants follow the earlier plan, delayed already)
 
     def speeds(self, t: np.ndarray) -> np.ndarray:
         """The planned speed along the road at times `t` from the start."""
@@ -244,6 +259,19 @@ class EvasionPlannerQP:
             eps_polish_fallback=config.qp_eps_fallback,
             max_iter=config.qp_max_iter,
         )
+        self.soft_qp: SoftLateralPathQP | None = None
+        if config.soft_replan:
+            self.soft_qp = SoftLateralPathQP(
+                config.samples,
+                config.dt,
+                config.weight_vy,
+                config.weight_ay,
+                config.weight_jerk,
+                eps=config.qp_eps,
+                eps_polish_fallback=config.qp_eps_fallback,
+                max_iter=config.qp_max_iter,
+                penalty=config.soft_penalty,
+            )
         self._memory: _Memory | None = None
         self.candidates: tuple[Candidate, ...] = ()  # the last call's evasions, for plots/tests
 
@@ -257,7 +285,7 @@ class EvasionPlannerQP:
     def plan(self, ego: EgoState, targets: tuple[Target, ...], road: RoadInfo) -> PlanResult:
         """Plan an evasion from scratch (cold start, seeded with a jerk-limited profile); when
         the braking's wider hazard windows leave no evasion, one at the speed held."""
-        held = self._start_from(ego)
+        held = replace(self._start_from(ego), delay=self.config.steer_delay)
         start = self._braking(held, road, targets)
         result = self._plan_from(start, targets, road)
         if not result.feasible and start.profile is not None:
@@ -350,6 +378,8 @@ class EvasionPlannerQP:
         evasion = _Evasion(side, kind, y_end, origin)
         strips = self._strips(start, targets)
         cand = self._candidate(start, road, windows, evasion, seed, seed_dual, strips)
+        if cand.solution is None and self.soft_qp is not None:
+            cand = self._soft(measured, road, windows, evasion, strips, cand)
         self.candidates = (cand,)
         if cand.solution is None:
             self._memory = None
@@ -616,6 +646,40 @@ class EvasionPlannerQP:
                     return cand
         return self._solve(start, nominal, road.mu_estimate, side, kind, seed, seed_dual)
 
+    def _soft(
+        self,
+        start: _Start,
+        road: RoadInfo,
+        windows: tuple[HazardWindow, ...],
+        evasion: _Evasion,
+        strips: dict[int, Strip] | None,
+        failed: Candidate,
+    ) -> Candidate:
+        """With `soft_replan`: the evasion from the measured `start` whose path leaves the
+        corridor with `soft_margin` to the obstacles (no heading floor nor held direction)
+        least, when the hard one has none
+        (the ego lags a path at the limit: holding that path asks the tracking to catch up,
+        which overshoots). `failed` is kept when even this has none."""
+        assert self.soft_qp is not None
+        corridor = self._corridor(start, road, windows, evasion, self.config.soft_margin, strips)
+        if corridor.blocked:
+            return failed
+        lower, upper = self._bounds(start, corridor, road.mu_estimate)
+        # no lateral-speed sign held near the obstacles either: the ego may already move back
+        v_lim = self._vy_limit(start.speeds(self.t_rel))
+        lower[1:-1, 1], upper[1:-1, 1] = -v_lim[1:-1], v_lim[1:-1]
+        soft = self.soft_qp.solve(lower, upper, self._seed(start, corridor))
+        if not soft.solved:
+            return failed
+        # the smoothest path within the corridor widened by what the least-leaving one takes
+        # (the soft problem's large penalty leaves the path's own cost loosely solved)
+        y, room = soft.states[:, 0], 2.0 * BOUND_TOLERANCE
+        lower[:, 0] = np.minimum(lower[:, 0], y - room)
+        upper[:, 0] = np.maximum(upper[:, 0], y + room)
+        sol = self.qp.solve(lower, upper, soft.states)
+        widened = replace(corridor, y_min=lower[:, 0].copy(), y_max=upper[:, 0].copy())
+        return Candidate(evasion.side, evasion.kind, widened, sol if sol.solved else soft, "")
+
     def _corridor(
         self,
         start: _Start,
@@ -711,6 +775,10 @@ class EvasionPlannerQP:
         lower[-1, 3] = upper[-1, 3] = 0.0
         v0, a0 = float(v_lim[0]), float(a_lim[0])
         state0 = (start.y, min(max(start.vy, -v0), v0), min(max(start.ay, -a0), a0))
+        if start.delay > 0.0:
+            ramp = jerk * np.maximum(self.t_rel[1:] - start.delay, 0.0)
+            lower[1:, 2] = np.maximum(lower[1:, 2], np.minimum(state0[2] - ramp, upper[1:, 2]))
+            upper[1:, 2] = np.minimum(upper[1:, 2], np.maximum(state0[2] + ramp, lower[1:, 2]))
         lower[0, :3] = upper[0, :3] = state0
         return lower, upper
 
