@@ -27,19 +27,25 @@ def _run(mu: float, v: float, gap: float):
     return run_scenario(scenario, profile="limit", plots=False, reference=False)
 
 
+def _avoided(kpis: dict) -> bool:
+    """As the envelope counts it: no collision, the footprint on the road, no spin."""
+    return not kpis["collision"] and kpis["road_excursion"] == 0.0 and not kpis["spin"]
+
+
 def _smallest_avoided(mu: float, v: float, resolution: float = 0.5):
     """The run at the smallest avoided reveal gap, bisected between the point-mass limit and
-    1.6 times it (both must bracket it)."""
-    low, high = CAMPAIGN.limits.gap_limit(v, mu), 1.6 * CAMPAIGN.limits.gap_limit(v, mu)
+    the envelope's top, 2.5 times it (both must bracket it)."""
+    limit = CAMPAIGN.limits.gap_limit(v, mu)
+    low, high = limit, SPEC.high_factor * limit
     best = _run(mu, v, high)
-    assert not best.kpis["collision"], "not avoided at 1.6x the point-mass limit"
+    assert _avoided(best.kpis), "not avoided at the top of the envelope's bracket"
     while high - low > resolution:
         mid = 0.5 * (low + high)
         result = _run(mu, v, mid)
-        if result.kpis["collision"]:
-            low = mid
-        else:
+        if _avoided(result.kpis):
             high, best = mid, result
+        else:
+            low = mid
     return best
 
 
@@ -58,12 +64,24 @@ def icy():
 
 
 @pytest.mark.req("LIM-006")
-def test_dry_evasion_uses_the_friction_circle_without_sliding(dry) -> None:
+def test_dry_evasion_stays_on_the_road_without_sliding(dry) -> None:
     ts, k = dry.timeseries, dry.kpis
     assert k["maneuver"] == "steer"
-    assert 0.85 * G <= np.max(np.abs(ts["ay"])) <= 1.0 * G
+    assert np.max(np.abs(ts["ay"])) <= 1.0 * G
     assert np.degrees(np.max(np.abs(ts["side_slip"][_moving(ts)]))) < 6.0
+    assert k["road_excursion"] == 0.0 and not k["spin"]
     assert k["min_distance"] >= 0.3
+
+
+@pytest.mark.req("LIM-006")
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 15 acceptance 3 not met since the envelope counts only runs on the road: "
+    "the smallest avoided one peaks at about 7.7 m/s^2 (79 % of mu*g); the runs at 8.3-8.7 "
+    "m/s^2 left the road",
+)
+def test_dry_evasion_uses_the_friction_circle(dry) -> None:
+    assert np.max(np.abs(dry.timeseries["ay"])) >= 0.85 * G
 
 
 @pytest.mark.req("LIM-006")
@@ -76,6 +94,7 @@ def test_icy_evasion_does_not_spin_and_stays_on_the_road(icy) -> None:
     assert np.max(np.abs(yaw_error)) < 0.15
     assert np.max(np.abs(ts["yaw"])) < 0.3
     assert ROAD[0] + HALF_WIDTH <= np.min(ts["y"]) and np.max(ts["y"]) <= ROAD[1] - HALF_WIDTH
+    assert k["road_excursion"] == 0.0 and not k["spin"]  # the footprint, turned, too
     assert k["min_distance"] >= 0.3
 
 

@@ -84,7 +84,8 @@ def test_strip_clearance_against_shapely():
 
 
 def _plan(footprint: bool, speed: float, gap: float) -> tuple[EvasionPlannerQP, bool]:
-    config = dataclasses.replace(LIMIT, footprint_heading=footprint)
+    # the footprint's own effect: without the onset delay (`steer_delay`, LIM-063)
+    config = dataclasses.replace(LIMIT, footprint_heading=footprint, steer_delay=0.0)
     planner = EvasionPlannerQP(config, VEHICLE)
     result = planner.plan(ego_state(speed, VEHICLE), (stopped_car(gap),), ROAD)
     return planner, result.feasible

@@ -93,9 +93,10 @@ def test_side_slip_peak_and_spin_flag_by_hand() -> None:
     slip[2] = math.radians(-10.5)
     k = compute_kpis(SCENARIO, _recording([0.0] * 4, [0.0] * 4, vx, vy, slip), 0.0, GEOMETRY)
     assert k["spin"] is True
-    assert compute_kpis(SCENARIO, _recording([0.0], [0.0], [9.0], [0.0], [0.0]), 0.0)[
-        "road_excursion"
-    ] is None  # without the ego's geometry: not measured
+    assert (
+        compute_kpis(SCENARIO, _recording([0.0], [0.0], [9.0], [0.0], [0.0]), 0.0)["road_excursion"]
+        is None
+    )  # without the ego's geometry: not measured
 
 
 CAMPAIGN = load_campaign("envelope")
@@ -170,3 +171,39 @@ def test_the_soft_path_qp_is_the_hard_one_where_that_is_feasible() -> None:
     assert a.solved and b.solved
     assert np.max(np.abs(a.states[:, 0] - b.states[:, 0])) < 1e-3
     assert b.objective == pytest.approx(a.objective, rel=1e-3)
+
+
+@pytest.mark.req("LIM-063")
+def test_a_plan_from_scratch_holds_its_lateral_acceleration_over_the_steer_delay() -> None:
+    import dataclasses
+
+    from controller_fakes import stopped_car
+
+    from controller.planner import EvasionPlannerQP
+    from controller.types import RoadInfo
+    from controller.vehicle import VehicleConfig
+    from mil.benchmarks.planner import ego_state
+    from mil.controller_files import load_profile
+
+    limit, vehicle, road = load_profile("limit").planner, VehicleConfig(), RoadInfo(3.5, 1, 0, 1.0)
+    assert limit.steer_delay == 0.15 and limit.soft_replan
+    assert load_profile("paper").planner.steer_delay == 0.0
+    assert not load_profile("r152").planner.soft_replan
+    speed, gap = 25.0, 40.0
+    planner = EvasionPlannerQP(limit, vehicle)
+    result = planner.plan(ego_state(speed, vehicle), (stopped_car(gap),), road)
+    assert result.feasible
+    best = min((c for c in planner.candidates if c.solution), key=lambda c: c.solution.objective)
+    ay = best.solution.states[:, 2]  # reference point A's, from the straight-ahead start 0
+    t = planner.t_rel
+    jerk = planner._jerk_limit(speed)
+    held = t <= limit.steer_delay + 1e-9
+    assert np.all(np.abs(ay[held]) <= 1e-3)  # samples 0 and 0.1 s: still straight ahead
+    ramp = jerk * np.maximum(t - limit.steer_delay, 0.0)
+    assert np.all(np.abs(ay) <= ramp + 1e-3)
+    assert np.max(np.abs(ay)) > 2.0  # and then it does steer (4.2 m/s^2 this far ahead)
+    # without the delay the same plan steers at once: by 0.1 s a_y is up to jerk * 0.1
+    free = EvasionPlannerQP(dataclasses.replace(limit, steer_delay=0.0), vehicle)
+    assert free.plan(ego_state(speed, vehicle), (stopped_car(gap),), road).feasible
+    first = min((c for c in free.candidates if c.solution), key=lambda c: c.solution.objective)
+    assert abs(first.solution.states[1, 2]) > 0.1
