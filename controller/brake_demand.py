@@ -64,7 +64,13 @@ class BrakeDemandLog:
         hi = t + np.asarray(ahead, dtype=float) - tau1
         lo = hi - width
         ends = [t_k for t_k, _ in self._log][1:] + [t]
-        for (t_k, demand), end in zip(self._log, ends, strict=True):
-            if demand > 0.0 and end > t_k:
-                level += demand * np.clip(np.minimum(hi, end) - np.maximum(lo, t_k), 0.0, None)
+        held = [
+            (t_k, demand, end)
+            for (t_k, demand), end in zip(self._log, ends, strict=True)
+            if demand > 0.0 and end > t_k
+        ]
+        if held:  # every demand's window at once (K, N), added in the log's order as before
+            start, demand, end = np.array(held, dtype=float).T[:, :, None]
+            for part in demand * np.clip(np.minimum(hi, end) - np.maximum(lo, start), 0.0, None):
+                level += part
         return level / width
