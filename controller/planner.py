@@ -250,29 +250,16 @@ class EvasionPlannerQP:
         self.vehicle = vehicle
         self.footprint = EgoFootprint.from_vehicle(vehicle)
         self.t_rel = np.arange(config.samples) * config.dt
-        self.qp = LateralPathQP(
-            config.samples,
-            config.dt,
-            config.weight_vy,
-            config.weight_ay,
-            config.weight_jerk,
-            eps=config.qp_eps,
-            eps_polish_fallback=config.qp_eps_fallback,
-            max_iter=config.qp_max_iter,
-        )
+        shape = (config.samples, config.dt, config.weight_vy, config.weight_ay, config.weight_jerk)
+        solver = {
+            "eps": config.qp_eps,
+            "eps_polish_fallback": config.qp_eps_fallback,
+            "max_iter": config.qp_max_iter,
+        }
+        self.qp = LateralPathQP(*shape, **solver)
         self.soft_qp: SoftLateralPathQP | None = None
         if config.soft_replan:
-            self.soft_qp = SoftLateralPathQP(
-                config.samples,
-                config.dt,
-                config.weight_vy,
-                config.weight_ay,
-                config.weight_jerk,
-                eps=config.qp_eps,
-                eps_polish_fallback=config.qp_eps_fallback,
-                max_iter=config.qp_max_iter,
-                penalty=config.soft_penalty,
-            )
+            self.soft_qp = SoftLateralPathQP(*shape, **solver, penalty=config.soft_penalty)
         self._memory: _Memory | None = None
         self.candidates: tuple[Candidate, ...] = ()  # the last call's evasions, for plots/tests
 
